@@ -52,6 +52,7 @@ MIN_STEPS = 8
 _MAX_HALVINGS = 3  # a failed step is retried as 2, then 4, then 8 sub-steps
 
 StepCallback = Callable[[int, int, SteadyResult], None]
+GapFunction = Callable[[float], FloatArray]
 
 
 def prescribed_state(problem: SteadyProblem, eccentricity_m: Any, pressure_pa: Any = None) -> SteadyResult:
@@ -177,6 +178,11 @@ class CycleSolver:
         Prebuilt elastic kernel for this grid (reused across solvers).
     callback : callable, optional
         ``callback(step_index, cycle_index, result)`` after every converged step (UI streaming).
+    gap : callable, optional
+        ``gap(t)`` -> ndarray (n, n): the extra gap opened by wear at time t (s) on the cup grid
+        (m), d_c + d_h(Q(t)^T r_hat) of model.md section 2 (:meth:`hipwear.wear.WearState.depth_on_cup`);
+        None: unworn surfaces.  May be replaced between runs (the wear driver does after every
+        geometry update).
     """
 
     def __init__(
@@ -193,6 +199,7 @@ class CycleSolver:
         max_step_iterations: int | None = 40,
         kernel: Any = None,
         callback: StepCallback | None = None,
+        gap: GapFunction | None = None,
     ) -> None:
         for name, value, low in (("n_steps", n_steps, MIN_STEPS), ("max_cycles", max_cycles, 2)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
@@ -215,6 +222,7 @@ class CycleSolver:
         self.max_cycles = int(max_cycles)
         self.periodic_tolerance = float(periodic_tolerance)
         self.callback = callback
+        self.gap = gap
         self.time_step = profile.period / self.n_steps
         samples = profile.sample(self.n_steps, kinematics)
         self.times: FloatArray = samples["t"]
@@ -235,12 +243,26 @@ class CycleSolver:
         prob = self.problem
         prob.set_operating_point(self.loads[0], self.omegas[0], None)
         prob.film_old = None
+        self._set_gap(float(self.times[0]))
         try:
             return solve_steady(self.params, problem=prob)
         finally:
             prob.set_operating_point(self.loads[0], self.omegas[0], self.time_step)
 
-    def run(self, initial: tuple[SteadyResult, ...] | None = None) -> CycleResult:
+    def _set_gap(self, t: float) -> None:
+        """Put the wear gap at time ``t`` (s) into the problem's extra film (dimensionless)."""
+        if self.gap is None:
+            return
+        gap = np.asarray(self.gap(t), dtype=float)
+        if gap.shape != self.grid.shape or not np.all(np.isfinite(gap)):
+            raise InvalidParameterError(
+                f"the wear gap at t = {t:.4g} s must be a finite array of shape {self.grid.shape} (m)"
+            )
+        self.problem.extra_film = gap / self.problem.clearance
+
+    def run(
+        self, initial: tuple[SteadyResult, ...] | None = None, reference: CycleRecord | None = None
+    ) -> CycleResult:
         """Compute cycles until periodic.
 
         Parameters
@@ -250,6 +272,10 @@ class CycleSolver:
             before a wear update): its steps are the warm starts of the first cycle, whose step 0
             then follows its last step.  Without it the first cycle starts from the steady
             solution at t = 0.
+        reference : CycleRecord, optional
+            The record of the cycle ``initial`` came from.  The first cycle is then tested for
+            periodicity against it, so that after a small geometry update one cycle can suffice
+            (model.md 11 item 4: "1-2 warm after an update").  Needs ``initial``.
 
         Returns
         -------
@@ -267,6 +293,8 @@ class CycleSolver:
             raise InvalidParameterError(
                 f"initial must hold {n} steps on the {self.grid.n}-node grid, got {len(initial)} steps"
             )
+        if reference is not None and initial is None:
+            raise InvalidParameterError("reference needs initial: the cycle it describes")
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
         if guesses is None:
@@ -283,8 +311,9 @@ class CycleSolver:
                 raise ConvergenceError(str(exc), partial) from exc
             previous = steps[-1]
             record = CycleRecord.from_steps(cycle, self.times, steps)
-            if records:
-                record = replace(record, change=periodicity_change(records[-1], record, self.floor_m))
+            before = records[-1] if records else reference
+            if before is not None:
+                record = replace(record, change=periodicity_change(before, record, self.floor_m))
             records.append(record)
             guesses = steps
             log.info(
@@ -375,6 +404,7 @@ class CycleSolver:
         """
         load = self.profile.load(t_new)
         omega = self.profile.angular_velocity(t_new, self.kinematics)
+        self._set_gap(t_new % self.profile.period)
         try:
             return solve_transient_step(self.problem, previous, load, omega, t_new - t_old, initial=guess)
         except ConvergenceError:
