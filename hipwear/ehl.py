@@ -33,6 +33,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
+from ._kernels.elastic import gather_influence
 from .errors import ConvergenceError, FilmCollapseError, InvalidParameterError
 from .grid import CupGrid, FloatArray
 from .params import HipParams, OperatingPoint
@@ -55,6 +56,7 @@ _MAX_DENSE_WINDOW = 12000  # about 3.5 GB for the dense block, its Schur complem
 _EXACT_BORDER_GRID = 129  # on finer grids the preconditioner drops the window-border couplings
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
+_SINGLE_SCHUR_ABOVE = 1000  # larger Schur complements are factorised in single precision
 
 
 @dataclass(frozen=True)
@@ -286,10 +288,15 @@ class _NewtonSolver:
     # -- linear algebra ----------------------------------------------------------
     def _dense_elastic(self, rows_flat: np.ndarray, cols_flat: np.ndarray) -> FloatArray:
         """Return Dbar[rows, cols] (dimensionless deformation at rows per unit P at cols)."""
-        n = self.n
-        ri, rj = np.divmod(rows_flat, n)
-        ci, cj = np.divmod(cols_flat, n)
-        return self.prob.influence[ri[:, None] - ci[None, :] + n - 1, rj[:, None] - cj[None, :] + n - 1]
+        out = np.empty((rows_flat.size, cols_flat.size))
+        gather_influence(
+            self.prob.influence,
+            self.n,
+            np.ascontiguousarray(rows_flat, dtype=np.int64),
+            np.ascontiguousarray(cols_flat, dtype=np.int64),
+            out,
+        )
+        return out
 
     def newton_direction(
         self, it: _Iterate, window: np.ndarray, rtol: float
@@ -400,22 +407,27 @@ class _NewtonSolver:
             )
         win_red = self.idx_of[window]
         win_kind = it.kind[win_red]
-        dense = np.zeros((win_red.size, win_red.size))
-        wf = win_kind == FLUID
+        cav = win_kind == CAVITATED
+        # rows of the non-cavitated window nodes (fluid: dr/dH times the deformation; floor: H)
+        active_kind = win_kind[~cav]
+        dense = np.zeros((active_kind.size, win_red.size))
+        wf = active_kind == FLUID
         if np.any(wf):
-            dh_w = d_h[np.searchsorted(fluid_pos, win_red[wf])]
+            dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
             dep = np.unique(dh_w.indices)
             dh_dep = dh_w[:, dep]
             rows_wf = np.flatnonzero(wf)
             for start in range(0, window.size, _DENSE_BLOCK):
                 cols = slice(start, start + _DENSE_BLOCK)
                 dense[rows_wf, cols] = dh_dep @ self._dense_elastic(dep, window[cols])
-        wfl = win_kind == FLOOR
+        wfl = active_kind == FLOOR
         if np.any(wfl):
-            blk = self._dense_elastic(window[wfl], window)
-            blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00
+            blk = self._dense_elastic(window[~cav][wfl], window)
+            blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
             dense[wfl] = blk
-        precond = _SchurPreconditioner(jac, win_red, dense, self.interior.size, self.n <= _EXACT_BORDER_GRID)
+        precond = _SchurPreconditioner(
+            jac, win_red, cav, dense, self.interior.size, self.n <= _EXACT_BORDER_GRID
+        )
         self._cache = (precond, window.copy(), it.kind.copy())
         self.rebuilds += 1
         return precond
@@ -475,42 +487,92 @@ class _NewtonSolver:
 
 
 class _SchurPreconditioner:
-    """Exact solve of the local-plus-window Jacobian by a Schur complement on the window."""
+    """Exact solve of the local-plus-window Jacobian by a Schur complement on the window.
+
+    A cavitated node's row is the identity (dP_i = b_i, model.md 3.2), so cavitated window nodes
+    join the sparse part: the dense Schur complement spans only the fluid and floor nodes of the
+    window (and the eccentricity), and the elastic couplings of cavitated columns into them enter
+    the right-hand side (``dense_zc``).
+
+    Parameters
+    ----------
+    jac : csr_matrix (m + 3, m + 3)
+        Local (sparse) part of the Jacobian, reduced numbering (interior nodes, then X).
+    window : ndarray of int
+        Reduced indices of the window nodes.
+    cavitated : ndarray of bool
+        Which window nodes are cavitated.
+    dense : ndarray (number of non-cavitated window nodes, window.size)
+        Elastic block of the non-cavitated window rows over all window columns.
+    m : int
+        Number of interior nodes.
+    exact_border : bool
+        Keep the couplings of the window with its sparse border exactly (one sparse solve per
+        border node), else only the eccentricity columns.
+    """
 
     def __init__(
-        self, jac: sp.csr_matrix, window: np.ndarray, dense: FloatArray, m: int, exact_border: bool
+        self,
+        jac: sp.csr_matrix,
+        window: np.ndarray,
+        cavitated: np.ndarray,
+        dense: FloatArray,
+        m: int,
+        exact_border: bool,
     ) -> None:
         size = jac.shape[0]
-        z = np.concatenate([window, np.arange(m, m + 3)])
+        keep = ~cavitated
+        n_w = int(np.count_nonzero(keep))
+        z = np.concatenate([window[keep], np.arange(m, m + 3)])
         is_z = np.zeros(size, dtype=bool)
         is_z[z] = True
         f = np.flatnonzero(~is_z)
         self.f, self.z = f, z
-        jac = jac.tocsc()
-        a_ff = jac[f][:, f].tocsc()
-        a_fz = jac[f][:, z].tocsc()
-        a_zf = jac[z][:, f].tocsr()
-        a_zz = jac[z][:, z].toarray()
-        a_zz[: window.size, : window.size] += dense
-        self.lu_ff = spl.splu(a_ff)
+        self.cav_cols = window[cavitated]
+        self.dense_zc = np.ascontiguousarray(dense[:, cavitated])
+        jac = jac.tocsr()
+        rows_f = jac[f]
+        rows_z = jac[z]
+        a_ff = rows_f[:, f].tocsc()
+        a_fz = rows_f[:, z].tocsc()
+        a_zf = rows_z[:, f].tocsr()
+        a_zz = rows_z[:, z].toarray()
+        a_zz[:n_w, :n_w] += dense[:, keep]
+        # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
+        # structure (fewer fill-ins and a faster factorisation than COLAMD)
+        self.lu_ff = spl.splu(
+            a_ff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options={"SymmetricMode": True}
+        )
         nz_cols = np.flatnonzero(np.diff(a_fz.indptr))
         if not exact_border:
             # keep the eccentricity columns exact, drop the window-border couplings (GMRES restores
             # them): one RHS per border node would cost more than the rest of the build
-            nz_cols = nz_cols[nz_cols >= window.size]
+            nz_cols = nz_cols[nz_cols >= n_w]
         self.nz_cols = nz_cols
         y = self.lu_ff.solve(a_fz[:, nz_cols].toarray()) if nz_cols.size else np.zeros((f.size, 0))
         self.y = y
-        schur = a_zz.copy()
+        schur = a_zz
         if nz_cols.size:
             schur[:, nz_cols] -= a_zf @ y
         self.a_zf = a_zf
-        self.lu_s = sla.lu_factor(schur, check_finite=False)
+        self.n_w = n_w
+        # a large complement is factorised in single precision (about twice as fast; it only
+        # preconditions: GMRES on the exact double-precision Jacobian sets the accuracy)
+        self.single = schur.shape[0] > _SINGLE_SCHUR_ABOVE
+        if self.single:
+            schur = schur.astype(np.float32)
+        self.lu_s = sla.lu_factor(schur, check_finite=False, overwrite_a=True)
 
     def solve(self, b: FloatArray) -> FloatArray:
         b = np.asarray(b).ravel()
         yf = self.lu_ff.solve(b[self.f])
-        zz = sla.lu_solve(self.lu_s, b[self.z] - self.a_zf @ yf, check_finite=False)
+        rhs = b[self.z] - self.a_zf @ yf
+        if self.cav_cols.size:
+            rhs[: self.n_w] -= self.dense_zc @ b[self.cav_cols]
+        if self.single:
+            zz = sla.lu_solve(self.lu_s, rhs.astype(np.float32), check_finite=False).astype(float)
+        else:
+            zz = sla.lu_solve(self.lu_s, rhs, check_finite=False)
         xf = yf - self.y @ zz[self.nz_cols] if self.nz_cols.size else yf
         out = np.empty_like(b)
         out[self.f] = xf
@@ -641,11 +703,7 @@ def _row_scaling(
     prob: SteadyProblem, pressure: FloatArray, film: FloatArray, solver: _NewtonSolver
 ) -> FloatArray:
     """Return sigma = 1/|dr_ii/dP_ii| including the elastic self-term (model.md 3.3, semi-system)."""
-    d_p, d_h = prob.operator.jacobian(pressure, film, prob.interior)
-    rows = np.arange(prob.interior.size)
-    diag = (
-        np.asarray(d_p[rows, prob.interior]).ravel() + np.asarray(d_h[rows, prob.interior]).ravel() * prob.d00
-    )
+    diag = prob.operator.jacobian_diagonal(pressure, film, prob.interior, prob.d00)
     return 1.0 / np.maximum(np.abs(diag), 1e-300)
 
 

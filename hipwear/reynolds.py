@@ -161,3 +161,21 @@ class ReynoldsOperator:
         d_p = sp.csr_matrix((pv[mp], (pr[mp], pc[mp])), shape=(rows.size, n2))
         d_h = sp.csr_matrix((hv[mh], (hr[mh], hc[mh])), shape=(rows.size, n2))
         return d_p, d_h
+
+    def jacobian_diagonal(
+        self, pressure: FloatArray, film: FloatArray, rows: np.ndarray, self_compliance: float
+    ) -> FloatArray:
+        """Return dr_ii/dP_ii + D00 dr_ii/dH_ii for the interior rows ``rows`` (flat indices).
+
+        The diagonal of :meth:`jacobian`'s dr/dP plus ``self_compliance`` (dimensionless D00, the
+        film change at a node per unit P there) times the diagonal of its dr/dH, without assembling
+        either matrix: the row scaling of the semismooth system (:mod:`hipwear.ehl`).
+        """
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        n0, n1 = film.shape
+        i, j = np.divmod(rows, n1)
+        if rows.size and (i.min() < 1 or i.max() > n0 - 2 or j.min() < 1 or j.max() > n1 - 2):
+            raise ValueError("jacobian rows must be interior nodes (the kernel reads their neighbours)")
+        out = np.empty(rows.size)
+        kern.jacobian_diagonal(pressure, film, *self._coefficients(), rows, float(self_compliance), out)
+        return out

@@ -232,6 +232,81 @@ def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc,
         kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j - 1, gp[i, j - 1], -cp, so, n1)
 
 
+@jit
+def _theta_face_self(H, i, j, u, so, n0, c):
+    """d(u * H_face)/dH[c, j] of the theta face (i, i+1), for c = i or i + 1."""
+    if u >= 0.0:
+        if so and i - 1 >= 0:
+            _, wu, _, wd = _limited(H[i, j], H[i - 1, j], H[i + 1, j], so)
+            return wu if c == i else wd
+        return 1.0 if c == i else 0.0
+    if so and i + 2 <= n0 - 1:
+        _, wu, _, wd = _limited(H[i + 1, j], H[i + 2, j], H[i, j], so)
+        return wu if c == i + 1 else wd
+    return 1.0 if c == i + 1 else 0.0
+
+
+@jit
+def _phi_face_self(H, i, j, u, so, n1, c):
+    """d(u * H_face)/dH[i, c] of the phi face (j, j+1) over u, for c = j or j + 1."""
+    if u >= 0.0:
+        if so and j - 1 >= 0:
+            _, wu, _, wd = _limited(H[i, j], H[i, j - 1], H[i, j + 1], so)
+            return wu if c == j else wd
+        return 1.0 if c == j else 0.0
+    if so and j + 2 <= n1 - 1:
+        _, wu, _, wd = _limited(H[i, j + 1], H[i, j + 2], H[i, j], so)
+        return wu if c == j + 1 else wd
+    return 1.0 if c == j + 1 else 0.0
+
+
+@jit
+def jacobian_diagonal(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, d00, out):
+    """Write dr_ii/dP_ii + d00 dr_ii/dH_ii for the interior rows ``nodes`` (flat indices) into ``out``.
+
+    The diagonal of :func:`jacobian_triplets`' dr/dP plus ``d00`` (the dimensionless elastic
+    self-compliance) times the diagonal of its dr/dH: the row scaling of the semismooth system,
+    without assembling the Jacobian.  ``_theta_face_self`` / ``_phi_face_self`` return the upwind
+    face weight of the node itself (the flux is u times that weight, as in the triplets).
+    """
+    n0, n1 = P.shape
+    idt2 = 1.0 / (dth * dth)
+    idp2 = 1.0 / (dph * dph)
+    for r in range(nodes.size):
+        f = nodes[r]
+        i = f // n1
+        j = f - i * n1
+        s = sc[i]
+        h = H[i, j]
+        h3 = h**3
+        dh3 = 3.0 * h * h
+        xe = sf[i] * 0.5 * (h3 + H[i + 1, j] ** 3)
+        xw = sf[i - 1] * 0.5 * (h3 + H[i - 1, j] ** 3)
+        zn = 0.5 * (h3 + H[i, j + 1] ** 3)
+        zs = 0.5 * (h3 + H[i, j - 1] ** 3)
+        dp = -s * (xe + xw) * idt2 - (zn + zs) * idp2
+        de = P[i + 1, j] - P[i, j]
+        dw = P[i, j] - P[i - 1, j]
+        dn = P[i, j + 1] - P[i, j]
+        ds = P[i, j] - P[i, j - 1]
+        dh = (
+            s * (sf[i] * 0.5 * dh3 * de - sf[i - 1] * 0.5 * dh3 * dw) * idt2
+            + (0.5 * dh3 * dn - 0.5 * dh3 * ds) * idp2
+            - ks * s * s
+        )
+        ct = -kw * s / dth
+        cp = -kw * s / dph
+        u = ft[i, j]
+        dh += (ct * u) * _theta_face_self(H, i, j, u, so, n0, i)
+        u = ft[i - 1, j]
+        dh += (-ct * u) * _theta_face_self(H, i - 1, j, u, so, n0, i)
+        u = gp[i, j]
+        dh += (cp * u) * _phi_face_self(H, i, j, u, so, n1, j)
+        u = gp[i, j - 1]
+        dh += (-cp * u) * _phi_face_self(H, i, j - 1, u, so, n1, j)
+        out[r] = dp + dh * d00
+
+
 def triplet_capacity(n_rows: int) -> tuple[int, int]:
     """Return the triplet array lengths (dr/dP, dr/dH) for ``n_rows`` rows."""
     return 5 * n_rows, 13 * n_rows

@@ -91,6 +91,32 @@ def test_warm_start_from_the_same_solution_needs_at_most_two_iterations() -> Non
     assert again.h_central_m == pytest.approx(first.h_central_m, rel=1e-6)
 
 
+def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
+    """With exact borders the preconditioner inverts the local Jacobian plus the dense window block;
+    cavitated rows are identity rows, and their window columns' dense couplings still count."""
+    import scipy.sparse as sp
+
+    from hipwear.ehl import _SchurPreconditioner
+
+    rng = np.random.default_rng(8)
+    m = 60
+    local = sp.random(m + 3, m + 3, density=0.08, random_state=9, format="lil")
+    local.setdiag(10.0 + rng.random(m + 3))
+    window = np.array([3, 7, 8, 15, 16, 22, 30, 41, 42, 50], dtype=np.int64)
+    cavitated = np.zeros(window.size, dtype=bool)
+    cavitated[[1, 5, 8]] = True
+    for node in window[cavitated]:  # identity rows
+        local[node, :] = 0.0
+        local[node, node] = 1.0
+    jac = sp.csr_matrix(local)
+    dense = rng.random((int((~cavitated).sum()), window.size))
+    full = jac.toarray()
+    full[np.ix_(window[~cavitated], window)] += dense
+    precond = _SchurPreconditioner(jac, window, cavitated, dense, m, exact_border=True)
+    b = rng.random(m + 3)
+    np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
+
+
 def test_grid_sequencing_matches_a_cold_continuation_on_the_same_grid() -> None:
     """Above 65 nodes a cold start begins on the coarser grid; the answer must not depend on it."""
     params = get_preset("head28")

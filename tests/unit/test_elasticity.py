@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.special import eval_legendre
 
+from hipwear._kernels.elastic import gather_influence
 from hipwear._kernels.legendre import legendre_series, legendre_table
 from hipwear.elasticity import (
     ElasticKernel,
@@ -21,6 +22,7 @@ from hipwear.errors import InvalidParameterError
 from hipwear.grid import CupGrid
 from hipwear.params import Geometry, Material
 from hipwear.presets import head28, head36
+from tests.kernels.gold_elastic import gather_influence_gold
 from tests.kernels.gold_legendre import legendre_series_gold, legendre_table_gold
 
 H28 = head28()
@@ -286,3 +288,15 @@ def test_kernel_cache_ignores_inclination() -> None:
     assert k0 is not k2
     assert not k0.influence.flags.writeable
     assert k0.self_compliance > k2.self_compliance > 0  # the layered bearing is softer
+
+
+def test_influence_block_gather_matches_gold() -> None:
+    """The jitted dense-block gather equals the NumPy fancy-indexing twin exactly (a copy, no arithmetic)."""
+    n = 17
+    infl = np.random.default_rng(3).random((2 * n - 1, 2 * n - 1))
+    rng = np.random.default_rng(4)
+    rows = rng.choice(n * n, 40, replace=False).astype(np.int64)
+    cols = rng.choice(n * n, 55, replace=False).astype(np.int64)
+    out = np.empty((rows.size, cols.size))
+    gather_influence(infl, n, rows, cols, out)
+    np.testing.assert_array_equal(out, gather_influence_gold(infl, n, rows, cols))

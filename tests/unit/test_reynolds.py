@@ -144,6 +144,27 @@ def test_jacobian_rows_follow_the_requested_order() -> None:
     assert np.abs((sub_h - full_h[pick]).toarray()).max() == 0.0
 
 
+@pytest.mark.parametrize(("scheme", "time_step"), list(itertools.product(SCHEMES, (None, DT))))
+def test_jacobian_diagonal_matches_the_assembled_jacobian(scheme: str, time_step: float | None) -> None:
+    """The row-scaling diagonal dr_ii/dP_ii + D00 dr_ii/dH_ii equals that of the assembled parts
+    (the same terms summed in another order, with cancellation: round-off, 1e-12 of max |diagonal|)."""
+    n = 33
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=7)
+    op = _operator(grid, omega, scheme, time_step)
+    rows = _interior_rows(n)
+    d00 = 0.37
+    d_p, d_h = op.jacobian(pressure, film, rows)
+    k = np.arange(rows.size)
+    ref = np.asarray(d_p[k, rows]).ravel() + np.asarray(d_h[k, rows]).ravel() * d00
+    diag = op.jacobian_diagonal(pressure, film, rows, d00)
+    assert np.max(np.abs(diag - ref)) <= 1e-12 * np.max(np.abs(ref))
+    pick = rows[::7]
+    np.testing.assert_array_equal(op.jacobian_diagonal(pressure, film, pick, d00), diag[::7])
+    with pytest.raises(ValueError, match="interior"):
+        op.jacobian_diagonal(pressure, film, np.array([0]), d00)
+
+
 # --------------------------------------------------------------------------- (c) surface velocity (R2)
 
 
