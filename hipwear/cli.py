@@ -1,4 +1,6 @@
-"""Command line of hipwear: ``hipwear steady ...``, ``hipwear dry ...`` and ``hipwear cycle ...``.
+"""Command line of hipwear: ``hipwear steady``, ``dry``, ``cycle``, ``run`` and ``report``.
+
+``run`` and ``report`` (wear over millions of cycles, results files) live in :mod:`hipwear.cli_wear`.
 
 Every numeric flag is read as text and validated by the parameter classes of
 :mod:`hipwear.params`, so a bad value gives the same message here as in the Python API.
@@ -62,6 +64,11 @@ _FLAG_OF_PARAMETER = {
     "omega": "--omega",
     "n_steps": "--steps",
     "max_cycles": "--max-cycles",
+    "steps": "--steps",
+    "cycles": "--cycles",
+    "coefficient": "--kw",
+    "power": "--power",
+    "update_interval": "--update-interval",
 }
 
 
@@ -158,12 +165,12 @@ def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``hipwear`` command."""
     parser = _Parser(
         prog="hipwear",
-        description="Wear of metal-on-metal hip replacements: steady EHL and dry contact of the "
-        "ball-in-socket joint.",
+        description="Wear of metal-on-metal hip replacements: EHL of the ball-in-socket joint over the "
+        "gait cycle and film-dependent wear over millions of cycles.",
     )
     parser.add_argument("--version", action="version", version=f"hipwear {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log solver progress to stderr")
-    subparsers = parser.add_subparsers(dest="command", metavar="{steady,dry,cycle}", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="{steady,dry,cycle,run,report}", required=True)
 
     steady = subparsers.add_parser(
         "steady",
@@ -244,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     cycle.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     cycle.set_defaults(handler=_run_cycle)
+    from .cli_wear import add_wear_commands
+
+    add_wear_commands(subparsers, _number, _integer, _add_preset)
     return parser
 
 
@@ -480,7 +490,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConvergenceError as exc:  # FilmCollapseError included
         kind = type(exc).__name__
         sys.stderr.write(f"{prog}: {kind}: {_one_line(str(exc))}\n")
-        if args.json:
+        if getattr(args, "json", False):
             record: dict[str, Any] = {"error": kind, "message": str(exc), "exit_code": EXIT_NUMERICAL}
             to_json = getattr(exc.result, "to_json_dict", None)
             if callable(to_json):

@@ -8,7 +8,14 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["ConvergenceError", "FilmCollapseError", "InvalidParameterError", "InvalidProfileError"]
+__all__ = [
+    "ConvergenceError",
+    "FilmCollapseError",
+    "InvalidParameterError",
+    "InvalidProfileError",
+    "ResultsFileError",
+    "SimulationError",
+]
 
 
 class InvalidParameterError(ValueError):
@@ -44,3 +51,15 @@ class FilmCollapseError(ConvergenceError):
     Raised instead of returning a wrong film (model.md section 11, item 2: the solution branch
     ends in a fold on coarse grids when the boundary-film floor is off).
     """
+
+
+class SimulationError(ConvergenceError):
+    """A wear simulation stopped: a cycle did not converge or become periodic, or a value was NaN.
+
+    ``.result`` is the list of :class:`hipwear.simulation.Snapshot` completed before the failure
+    (nothing computed is lost; the results file, if any, holds the same updates).
+    """
+
+
+class ResultsFileError(InvalidParameterError):
+    """A results file is missing, unreadable, of another schema version, or cannot be written."""

@@ -16,7 +16,7 @@ import param
 from .errors import InvalidParameterError
 from .params import ParamsBase
 
-__all__ = ["WearLaw"]
+__all__ = ["RunSettings", "WearLaw"]
 
 # Parameters that must be strictly positive, with why (the generic range message reads "0 to ...").
 _POSITIVE = {
@@ -87,3 +87,41 @@ class WearLaw(ParamsBase):
     def floor_thickness_m(self) -> float:
         """Boundary-film floor h_0 (m)."""
         return float(self.floor_thickness) * 1e-9
+
+
+class RunSettings(ParamsBase):
+    """How a wear simulation is run: length, gait, time steps (model.md 7.2, 8, 11 item 4).
+
+    ``cycles`` is the total number of gait cycles N to simulate (the paper: 15 million); it must
+    be at least the wear law's update interval (checked by :class:`hipwear.simulation.Simulation`,
+    which sees both).
+    """
+
+    units: ClassVar[dict[str, str]] = {
+        "cycles": "cycles",
+        "steps": "steps per cycle",
+        "max_cycles_per_update": "cycles",
+        "periodic_tolerance": "",
+    }
+
+    cycles = param.Integer(
+        15_000_000, bounds=(1, 1_000_000_000), doc="Total gait cycles N to simulate (model.md 7.2: 1.5e7)."
+    )
+    gait = param.String("prosim", doc="Gait profile: a built-in name (prosim, iso14242) or a CSV path.")
+    steps = param.Integer(100, bounds=(8, 2000), doc="Time steps per gait cycle (model.md 8: 100).")
+    kinematics: param.Selector[str] = param.Selector(
+        default="exact",
+        objects=["exact", "fixed_axes"],
+        doc="Angular velocity from the Cardan angles (model.md 1.4).",
+    )
+    max_cycles_per_update = param.Integer(
+        8,
+        bounds=(2, 100),
+        doc="Gait cycles solved at most per geometry update while waiting for periodicity.",
+    )
+    periodic_tolerance = param.Number(
+        0.01,
+        bounds=(1e-6, 0.5),
+        doc="Relative change of h_min(t) and of the per-cycle wear between consecutive cycles "
+        "that counts as periodic (model.md 11 item 4: 1 %).",
+    )

@@ -1,0 +1,418 @@
+"""Results files: a wear simulation as an ``xarray.Dataset`` in netCDF (design.md; issue 4).
+
+Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`` attribute):
+
+* dims ``cycle`` (one entry per geometry update; coordinate ``cycles``, cycles run), ``step``
+  (coordinate ``t``, s), ``theta``, ``phi`` (cup grid, deg), ``theta_head``, ``phi_head``
+  (head grid, deg), ``component`` (x, y, z of the cup frame);
+* over ``cycle``: ``volume_cup``, ``volume_head`` (mm^3), ``max_depth_cup``, ``max_depth_head``
+  (um), ``wear_rate_cup``, ``wear_rate_head`` (mm^3 per million cycles, of the periodic cycle),
+  ``interval``, ``cycles_solved``, ``periodicity_change``, ``seconds``;
+* maps over ``cycle``: ``wear_depth_cup`` (um, theta x phi), ``wear_depth_head`` (um,
+  theta_head x phi_head), and the periodic cycle's time averages ``mean_pressure`` (MPa) and
+  ``mean_film`` (nm);
+* over (``cycle``, ``step``): ``h_min``, ``h_central`` (nm), ``p_max`` (MPa), ``load_error``,
+  ``floor_fraction``, ``iterations``, and ``eccentricity`` (um, with ``component``);
+* ``restart_*``: the state the next update starts from, in SI units and full precision, so
+  that ``--resume`` repeats an uninterrupted run exactly; ``gait_table``: the gait profile used;
+* attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
+  ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
+
+The cycle-``k`` films and pressures are those of the periodic cycle whose wear the update to
+``cycles[k]`` added (geometry of update ``k - 1``; unworn for ``k = 0``), see
+:mod:`hipwear.simulation`.  Files are written to a temporary file in the same folder and renamed
+over the target (:func:`write_results`), so a killed run leaves the previous complete file.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from . import __version__
+from .cycle_records import CycleRecord
+from .ehl import SteadyResult
+from .errors import InvalidParameterError, ResultsFileError
+from .gait import GaitProfile
+from .grid import FloatArray
+from .params import HipParams
+from .simulation import CycleWear, RestartState, Simulation, Snapshot
+from .wear_params import RunSettings, WearLaw
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "check_writable",
+    "load_simulation",
+    "open_results",
+    "to_dataset",
+    "write_results",
+]
+
+SCHEMA_VERSION = "1"
+_GAIT_COLUMNS = ["t", "Fx", "Fy", "Fz", "FE", "AA", "IE"]
+
+
+def _per_cycle(history: list[Snapshot], getter: Any) -> FloatArray:
+    return np.array([getter(s) for s in history], dtype=float)
+
+
+def to_dataset(sim: Simulation) -> xr.Dataset:
+    """Return the results of ``sim`` (all updates so far) as an ``xarray.Dataset`` (module docstring).
+
+    Raises
+    ------
+    ResultsFileError
+        If no update has been run yet (nothing to save).
+    """
+    history = sim.history
+    if not history or sim.restart is None:
+        raise ResultsFileError("no geometry update has been run yet: nothing to save")
+    grid, head = sim.grid, sim.head_grid
+    records = [s.cycle for s in history]
+    cyc = ("cycle",)
+    cup_map = ("cycle", "theta", "phi")
+    head_map = ("cycle", "theta_head", "phi_head")
+    steps = ("cycle", "step")
+
+    def var(dims: tuple[str, ...], data: Any, units: str, long_name: str) -> xr.Variable:
+        return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
+
+    rate = 1e9 * 1e6  # m^3 per cycle -> mm^3 per million cycles
+    data_vars: dict[str, xr.Variable] = {
+        "interval": var(cyc, [s.interval for s in history], "cycles", "cycles added by this update"),
+        "volume_cup": var(
+            cyc, _per_cycle(history, lambda s: s.volume_cup_m3 * 1e9), "mm^3", "cup wear volume"
+        ),
+        "volume_head": var(
+            cyc, _per_cycle(history, lambda s: s.volume_head_m3 * 1e9), "mm^3", "head wear volume"
+        ),
+        "max_depth_cup": var(
+            cyc, _per_cycle(history, lambda s: s.max_depth_cup_m * 1e6), "um", "maximum cup wear depth"
+        ),
+        "max_depth_head": var(
+            cyc, _per_cycle(history, lambda s: s.max_depth_head_m * 1e6), "um", "maximum head wear depth"
+        ),
+        "wear_rate_cup": var(
+            cyc,
+            _per_cycle(history, lambda s: s.cycle_wear.volume_cup_m3 * rate),
+            "mm^3/MC",
+            "cup wear rate of the periodic cycle",
+        ),
+        "wear_rate_head": var(
+            cyc,
+            _per_cycle(history, lambda s: s.cycle_wear.volume_head_m3 * rate),
+            "mm^3/MC",
+            "head wear rate of the periodic cycle",
+        ),
+        "cycles_solved": var(cyc, [s.cycles_solved for s in history], "cycles", "gait cycles solved"),
+        "periodicity_change": var(
+            cyc, [r.change for r in records], "1", "relative change against the cycle before"
+        ),
+        "seconds": var(cyc, _per_cycle(history, lambda s: s.seconds), "s", "wall time of the run so far"),
+        "wear_depth_cup": var(cup_map, [s.wear_depth_cup * 1e6 for s in history], "um", "cup wear depth"),
+        "wear_depth_head": var(head_map, [s.wear_depth_head * 1e6 for s in history], "um", "head wear depth"),
+        "mean_pressure": var(
+            cup_map, [r.mean_pressure_pa * 1e-6 for r in records], "MPa", "time-averaged pressure"
+        ),
+        "mean_film": var(cup_map, [r.mean_film_m * 1e9 for r in records], "nm", "time-averaged film"),
+        "h_min": var(steps, [r.h_min_m * 1e9 for r in records], "nm", "minimum film thickness"),
+        "h_central": var(steps, [r.h_central_m * 1e9 for r in records], "nm", "central film thickness"),
+        "p_max": var(steps, [r.p_max_pa * 1e-6 for r in records], "MPa", "maximum pressure"),
+        "load_error": var(steps, [r.load_error for r in records], "1", "relative load error"),
+        "floor_fraction": var(
+            steps, [r.floor_fraction for r in records], "1", "load fraction on floor nodes"
+        ),
+        "iterations": var(steps, [r.iterations for r in records], "1", "Newton iterations"),
+        "eccentricity": var(
+            ("cycle", "step", "component"),
+            [r.eccentricity_m * 1e6 for r in records],
+            "um",
+            "head-centre position",
+        ),
+    }
+    data_vars.update(_restart_vars(sim))
+    data_vars["gait_table"] = var(
+        ("gait_row", "gait_column"),
+        np.column_stack([sim.profile.t, sim.profile.force, sim.profile.angles_deg]),
+        "s, N, deg",
+        "gait profile rows: t, Fx, Fy, Fz, FE, AA, IE",
+    )
+    coords = {
+        "cycles": var(cyc, np.array([s.cycles for s in history], dtype=np.int64), "cycles", "cycles run"),
+        "t": var(("step",), records[-1].t, "s", "time in the gait cycle"),
+        "theta": var(("theta",), np.degrees(grid.theta), "deg", "cup polar angle"),
+        "phi": var(("phi",), np.degrees(grid.phi), "deg", "cup azimuth"),
+        "theta_head": var(("theta_head",), np.degrees(head.theta), "deg", "head polar angle"),
+        "phi_head": var(("phi_head",), np.degrees(head.phi), "deg", "head azimuth"),
+        "component": ("component", ["x", "y", "z"]),
+        "gait_column": ("gait_column", _GAIT_COLUMNS),
+    }
+    attrs = {
+        "title": "hipwear wear simulation",
+        "schema_version": SCHEMA_VERSION,
+        "hipwear_version": __version__,
+        "params": json.dumps(sim.params.to_dict()),
+        "wear_law": json.dumps(sim.wear.to_dict()),
+        "settings": json.dumps(sim.settings.to_dict()),
+        "gait_name": sim.profile.name,
+        "gait_source": sim.profile.source,
+        "gait_period_s": float(sim.profile.period),
+        "cycles_target": int(sim.settings.cycles),
+        "complete": int(sim.finished),
+        "seconds": float(history[-1].seconds),
+        "grid": int(grid.n),
+        "written": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    }
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def _restart_vars(sim: Simulation) -> dict[str, xr.Variable]:
+    restart = sim.restart
+    assert restart is not None
+    steps = restart.steps
+    doc = "restart state (SI, full precision): "
+    field_dims = ("step", "theta", "phi")
+    return {
+        "restart_pressure": xr.Variable(
+            field_dims, np.stack([s.pressure for s in steps]), {"units": "Pa", "long_name": doc + "p"}
+        ),
+        "restart_film": xr.Variable(
+            field_dims, np.stack([s.film for s in steps]), {"units": "m", "long_name": doc + "h"}
+        ),
+        "restart_eccentricity": xr.Variable(
+            ("step", "component"),
+            np.stack([s.eccentricity_m for s in steps]),
+            {"units": "m", "long_name": doc + "e"},
+        ),
+        "restart_h_min": xr.Variable(("step",), [s.h_min_m for s in steps], {"units": "m"}),
+        "restart_h_central": xr.Variable(("step",), [s.h_central_m for s in steps], {"units": "m"}),
+        "restart_cycle_volume": xr.Variable((), restart.cycle_volume_m3, {"units": "m^3"}),
+        "restart_depth_cup": xr.Variable(("theta", "phi"), sim.state.cup_depth, {"units": "m"}),
+        "restart_depth_head": xr.Variable(("theta_head", "phi_head"), sim.state.head_depth, {"units": "m"}),
+    }
+
+
+def check_writable(path: str | Path, force: bool = False) -> Path:
+    """Check that a results file can be written at ``path``; return it as a :class:`Path`.
+
+    Raises
+    ------
+    ResultsFileError
+        The file exists and ``force`` is False, the folder does not exist or is not writable,
+        or ``path`` is a folder.
+    """
+    target = Path(path)
+    if target.is_dir():
+        raise ResultsFileError(f"output {target} is a folder; give a file name such as runs/h28.nc")
+    if target.exists() and not force:
+        raise ResultsFileError(f"output {target} exists; use --force to overwrite or --resume to continue it")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise ResultsFileError(f"output folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise ResultsFileError(f"output {target} is not writable")
+    return target
+
+
+def write_results(sim: Simulation, path: str | Path) -> Path:
+    """Write ``sim``'s results atomically: to a temporary file beside ``path``, then rename.
+
+    A crash (even SIGKILL) during the write leaves the previous complete file (or none) at
+    ``path``, never a truncated one.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    target = Path(path)
+    ds = to_dataset(sim)
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):  # left by a killed writer
+        stale.unlink(missing_ok=True)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise ResultsFileError(f"cannot write results to {target}: {exc}") from exc
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return target
+
+
+def open_results(path: str | Path) -> xr.Dataset:
+    """Open and load a results file, checking its schema version.
+
+    Raises
+    ------
+    ResultsFileError
+        Missing, unreadable, not a hipwear results file, or another schema version.
+    """
+    source = Path(path)
+    if not source.is_file():
+        raise ResultsFileError(f"results file {source} does not exist")
+    try:
+        with xr.open_dataset(source, engine="h5netcdf") as ds:
+            loaded = ds.load()
+    except (OSError, ValueError) as exc:
+        raise ResultsFileError(f"cannot read results file {source}: {exc}") from exc
+    version = loaded.attrs.get("schema_version")
+    if version is None:
+        raise ResultsFileError(f"{source} is not a hipwear results file (no schema_version attribute)")
+    if str(version) != SCHEMA_VERSION:
+        raise ResultsFileError(
+            f"{source} has results schema version {version}; "
+            f"this hipwear ({__version__}) reads version {SCHEMA_VERSION}"
+        )
+    return loaded
+
+
+def _record(ds: xr.Dataset, k: int) -> CycleRecord:
+    """Rebuild the CycleRecord of update ``k`` from the file (SI units; step times not stored: NaN)."""
+    row = ds.isel(cycle=k)
+    mean_p = row["mean_pressure"].values * 1e6
+    mean_h = row["mean_film"].values * 1e-9
+    i = int(np.argmin(np.abs(ds["theta"].values - 90.0)))
+    n_steps = ds.sizes["step"]
+    return CycleRecord(
+        index=0,
+        t=ds["t"].values.astype(float),
+        h_min_m=row["h_min"].values * 1e-9,
+        h_central_m=row["h_central"].values * 1e-9,
+        p_max_pa=row["p_max"].values * 1e6,
+        eccentricity_m=row["eccentricity"].values * 1e-6,
+        load_error=row["load_error"].values.astype(float),
+        floor_fraction=row["floor_fraction"].values.astype(float),
+        iterations=row["iterations"].values.astype(np.int64),
+        step_seconds=np.full(n_steps, math.nan),
+        mean_pressure_pa=mean_p,
+        mean_film_m=mean_h,
+        section_phi_deg=ds["phi"].values.astype(float),
+        section_pressure_pa=mean_p[i].copy(),
+        section_film_m=mean_h[i].copy(),
+        change=float(row["periodicity_change"].values),
+    )
+
+
+def _history(ds: xr.Dataset) -> list[Snapshot]:
+    history: list[Snapshot] = []
+    previous_cup = np.zeros((ds.sizes["theta"], ds.sizes["phi"]))
+    previous_head = np.zeros((ds.sizes["theta_head"], ds.sizes["phi_head"]))
+    for k in range(ds.sizes["cycle"]):
+        row = ds.isel(cycle=k)
+        cup = row["wear_depth_cup"].values * 1e-6
+        head = row["wear_depth_head"].values * 1e-6
+        interval = int(row["interval"].values)
+        wear = CycleWear(
+            cup=(cup - previous_cup) / interval,
+            head=(head - previous_head) / interval,
+            volume_cup_m3=float(row["wear_rate_cup"].values) * 1e-15,
+            volume_head_m3=float(row["wear_rate_head"].values) * 1e-15,
+        )
+        history.append(
+            Snapshot(
+                index=k + 1,
+                cycles=int(row["cycles"].values),
+                interval=interval,
+                volume_cup_m3=float(row["volume_cup"].values) * 1e-9,
+                volume_head_m3=float(row["volume_head"].values) * 1e-9,
+                max_depth_cup_m=float(row["max_depth_cup"].values) * 1e-6,
+                max_depth_head_m=float(row["max_depth_head"].values) * 1e-6,
+                wear_depth_cup=cup,
+                wear_depth_head=head,
+                cycle=_record(ds, k),
+                cycle_wear=wear,
+                cycles_solved=int(row["cycles_solved"].values),
+                seconds=float(row["seconds"].values),
+            )
+        )
+        previous_cup, previous_head = cup, head
+    return history
+
+
+def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
+    """Rebuild a :class:`Simulation` from a results file, ready to continue (``--resume``).
+
+    Parameters
+    ----------
+    path : str or Path
+        Results file written by :func:`write_results`.
+    cycles : int, optional
+        New total number of cycles (>= the cycles already run); the file's target when omitted.
+
+    Raises
+    ------
+    ResultsFileError
+        Unreadable file or other schema version.
+    InvalidParameterError
+        ``cycles`` below the cycles already run.
+    """
+    ds = open_results(path)
+    try:
+        params = HipParams.from_dict(json.loads(ds.attrs["params"]))
+        wear = WearLaw.from_dict(json.loads(ds.attrs["wear_law"]))
+        settings = RunSettings.from_dict(json.loads(ds.attrs["settings"]))
+    except (KeyError, json.JSONDecodeError) as exc:
+        raise ResultsFileError(f"{path}: parameter attributes missing or unreadable ({exc})") from exc
+    done = int(ds["cycles"].values[-1])
+    if cycles is not None:
+        if cycles < done:
+            raise InvalidParameterError(
+                f"cycles = {cycles:g} is below the {done:g} cycles already run in {path}"
+            )
+        settings.cycles = int(cycles)
+    table = ds["gait_table"].values
+    profile = GaitProfile(
+        table[:, 0],
+        table[:, 1:4],
+        table[:, 4:],
+        float(ds.attrs["gait_period_s"]),
+        str(ds.attrs["gait_name"]),
+        str(ds.attrs["gait_source"]),
+    )
+    sim = Simulation(params, wear, settings, profile=profile)
+    grid = sim.grid
+    if grid.n != ds.sizes["theta"]:
+        raise ResultsFileError(f"{path}: grid {ds.sizes['theta']} in the file, {grid.n} in its parameters")
+    steps = tuple(
+        SteadyResult(
+            grid=grid,
+            pressure=ds["restart_pressure"].values[k],
+            film=ds["restart_film"].values[k],
+            deformation=np.zeros(grid.shape),
+            h_min_m=float(ds["restart_h_min"].values[k]),
+            h_central_m=float(ds["restart_h_central"].values[k]),
+            p_max_pa=float(ds["restart_pressure"].values[k].max()),
+            eccentricity_m=ds["restart_eccentricity"].values[k],
+            load_error=math.nan,
+            floor_fraction=math.nan,
+            residual_reduction=math.nan,
+            iterations=0,
+            work_units=0,
+            seconds=0.0,
+            converged=True,
+            kernel=params.numerics.kernel,
+            n_floor_nodes=0,
+        )
+        for k in range(ds.sizes["step"])
+    )
+    record = CycleRecord.from_steps(0, sim.solver.times, list(steps))
+    restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values))
+    sim.restore(
+        _history(ds),
+        ds["restart_depth_cup"].values,
+        ds["restart_depth_head"].values,
+        restart,
+        float(ds.attrs["seconds"]),
+    )
+    return sim

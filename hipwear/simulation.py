@@ -1,0 +1,438 @@
+"""Wear over millions of gait cycles: the driver behind ``hipwear run`` and the dashboard (model.md 7.2, 11).
+
+One geometry update (model.md 7.2, W2-W4; 11 item 4):
+
+1. the gait cycle is solved with the current worn geometry (the film sees
+   ``d_c + d_h(Q(t)^T r_hat)``, model.md section 2) until periodic: warm-started from the previous
+   update's periodic cycle, whose record is also the reference of the first periodicity test, so
+   one cycle suffices when the update changed little; cycles are added until h_min(t)
+   (:mod:`hipwear.transient`) *and* the cup wear per cycle change by less than
+   ``periodic_tolerance`` between consecutive cycles.  The films of that cycle are the start
+   (H^{n-1}) of the new one: the head follows the slowly growing wear, so the film changes
+   little.  (Measured on 33 nodes: the first cycle after an early update still differs from
+   the second by ~10 % step-wise, the second from the third by < 0.1 %, so early updates take
+   2-3 cycles.  Carrying the films over with the new wear gap added, or re-seating the head
+   guess by it, made that worse and was dropped.);
+2. the wear of that periodic cycle is accumulated per time step on the cup grid and, through
+   Q(t_k), on the head grid (:class:`hipwear.wear.CycleWearAccumulator`);
+3. the geometry is updated with DN times the cycle maps (DN = ``WearLaw.update_interval``; the
+   last update takes the cycles left), and an immutable :class:`Snapshot` is recorded.
+
+The wear of the update from N to N + DN is thus the wear of the periodic cycle at the geometry
+of N.  A failure (a step that does not converge, a cycle that does not become periodic, a
+non-finite value) raises :class:`hipwear.errors.SimulationError` whose ``.result`` is the list
+of snapshots completed; the simulation itself is left at the last good update.
+
+Example (a short, coarse run; the paper's run is ``RunSettings(cycles=15_000_000)`` at grid >= 65)::
+
+    from hipwear import Simulation, get_preset
+    from hipwear.wear_params import RunSettings, WearLaw
+
+    params = get_preset("head28"); params.numerics.grid = 33
+    sim = Simulation(params, WearLaw(update_interval=250_000), RunSettings(cycles=1_000_000, steps=20))
+    for snap in sim.snapshots():
+        print(snap.cycles, snap.volume_cup_m3 * 1e9, "mm^3")
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .cycle_records import CycleRecord, CycleResult
+from .ehl import SteadyResult
+from .errors import ConvergenceError, InvalidParameterError, SimulationError
+from .gait import GaitProfile, load_profile
+from .grid import CupGrid, FloatArray, set_frozen
+from .params import HipParams
+from .transient import CycleSolver
+from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_rate
+from .wear_params import RunSettings, WearLaw
+
+__all__ = ["CycleWear", "Simulation", "Snapshot"]
+
+StepCallback = Callable[[int, int, SteadyResult], None]
+
+M3_TO_MM3 = 1e9
+PER_MC = 1e6
+
+
+@dataclass(frozen=True)
+class CycleWear:
+    """Wear of one periodic gait cycle (model.md W3), SI units.
+
+    Attributes
+    ----------
+    cup : ndarray, shape (n, n)
+        Cup wear depth per cycle (m).
+    head : ndarray, shape (n_h, 2(n_h - 1))
+        Head wear depth per cycle (m).
+    volume_cup_m3, volume_head_m3 : float
+        Worn volume per cycle, sum d A (m^3).
+    """
+
+    cup: FloatArray = field(repr=False)
+    head: FloatArray = field(repr=False)
+    volume_cup_m3: float
+    volume_head_m3: float
+
+    def __post_init__(self) -> None:
+        set_frozen(self, cup=self.cup, head=self.head)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """State after one geometry update (immutable; arrays read-only), SI units.
+
+    Attributes
+    ----------
+    index : int
+        Update number, 1 for the first.
+    cycles : int
+        Gait cycles accounted for after this update, N.
+    interval : int
+        Cycles this update added (DN, or fewer for the last one).
+    volume_cup_m3, volume_head_m3 : float
+        Accumulated worn volumes (m^3).
+    max_depth_cup_m, max_depth_head_m : float
+        Maximum accumulated wear depths (m).
+    wear_depth_cup : ndarray, shape (n, n)
+        Accumulated cup wear depth d_c on the cup grid (m).
+    wear_depth_head : ndarray, shape (n_h, 2(n_h - 1))
+        Accumulated head wear depth d_h on the head grid (m).
+    cycle : CycleRecord
+        Diagnostics of the periodic cycle whose wear this update added, i.e. the films and
+        pressures at the geometry of the previous snapshot (unworn for the first).
+    cycle_wear : CycleWear
+        That cycle's wear maps and volumes.
+    cycles_solved : int
+        Gait cycles solved for this update until periodic.
+    seconds : float
+        Wall time of the whole simulation so far (s), earlier sessions of a resumed run included.
+    """
+
+    index: int
+    cycles: int
+    interval: int
+    volume_cup_m3: float
+    volume_head_m3: float
+    max_depth_cup_m: float
+    max_depth_head_m: float
+    wear_depth_cup: FloatArray = field(repr=False)
+    wear_depth_head: FloatArray = field(repr=False)
+    cycle: CycleRecord = field(repr=False)
+    cycle_wear: CycleWear = field(repr=False)
+    cycles_solved: int
+    seconds: float
+
+    def __post_init__(self) -> None:
+        set_frozen(self, wear_depth_cup=self.wear_depth_cup, wear_depth_head=self.wear_depth_head)
+
+    @property
+    def wear_rate_mm3_per_MC(self) -> float:  # noqa: N802 (unit in the name)
+        """Current cup wear rate: the last periodic cycle's volume per cycle, in mm^3 per 1e6 cycles."""
+        return self.cycle_wear.volume_cup_m3 * M3_TO_MM3 * PER_MC
+
+
+@dataclass
+class RestartState:
+    """What the next update needs besides the wear maps: the last periodic cycle (SI units).
+
+    Stored in results files so that a resumed run repeats the uninterrupted one exactly.
+
+    Attributes
+    ----------
+    steps : tuple of SteadyResult
+        The last periodic cycle's steps (warm starts of the next update's first cycle).
+    record : CycleRecord
+        Its record (the reference of the next periodicity test).
+    cycle_volume_m3 : float
+        Its cup wear per cycle, as measured for the wear periodicity test (m^3).
+    """
+
+    steps: tuple[SteadyResult, ...]
+    record: CycleRecord
+    cycle_volume_m3: float
+
+
+def _copy_law(wear: WearLaw | None) -> WearLaw:
+    return WearLaw() if wear is None else WearLaw.from_dict(wear.to_dict())
+
+
+def _copy_settings(settings: RunSettings | None) -> RunSettings:
+    return RunSettings() if settings is None else RunSettings.from_dict(settings.to_dict())
+
+
+class Simulation:
+    """Wear of cup and head over ``settings.cycles`` gait cycles (module docstring).
+
+    Parameters
+    ----------
+    params : HipParams
+        Bearing, lubricant and numerics (grid, kernel, floor); copied.
+    wear : WearLaw, optional
+        Wear law and update interval; defaults of model.md 7.1-7.3 when omitted; copied.
+    settings : RunSettings, optional
+        Total cycles, gait, steps per cycle, kinematics, periodicity; copied.
+    profile : GaitProfile, optional
+        The gait profile itself (overrides ``settings.gait``, which then only names it).
+    kernel : object, optional
+        Prebuilt elastic kernel for the grid (reused across simulations).
+    step_callback : callable, optional
+        ``step_callback(step_index, cycle_index, result)`` after every converged time step (UI
+        streaming of the film while a cycle runs).
+
+    Raises
+    ------
+    InvalidParameterError
+        Inconsistent settings (fewer cycles than one update interval), an unknown gait, or a
+        floor of the wear law different from the solver's.
+    """
+
+    def __init__(
+        self,
+        params: HipParams,
+        wear: WearLaw | None = None,
+        settings: RunSettings | None = None,
+        *,
+        profile: GaitProfile | None = None,
+        kernel: Any = None,
+        step_callback: StepCallback | None = None,
+    ) -> None:
+        self.params = HipParams.from_dict(params.to_dict())
+        self.wear = _copy_law(wear)
+        self.settings = _copy_settings(settings)
+        total, interval = self.settings.cycles, self.wear.update_interval
+        if total < interval:
+            raise InvalidParameterError(
+                f"cycles = {total:g} is smaller than the update interval {interval:g} cycles: "
+                "the run must contain at least one geometry update (lower update_interval or raise cycles)"
+            )
+        self.profile = load_profile(self.settings.gait) if profile is None else profile
+        self.step_callback = step_callback
+        self.solver = CycleSolver(
+            self.params,
+            self.profile,
+            self.settings.steps,
+            self.settings.kinematics,
+            max_cycles=self.settings.max_cycles_per_update,
+            periodic_tolerance=self.settings.periodic_tolerance,
+            kernel=kernel,
+            callback=self._on_step,
+            gap=self._gap,
+        )
+        grid = self.solver.grid
+        self.head_grid = HeadGrid.matching(grid)
+        self.state = WearState(grid, self.head_grid)
+        samples = self.profile.sample(self.settings.steps, self.settings.kinematics)
+        self._rotations: FloatArray = samples["Q"]
+        self._speeds = np.stack([sliding_speed(grid, w) for w in samples["omega"]])
+        self.history: list[Snapshot] = []
+        self.restart: RestartState | None = None
+        self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
+        self._worn = False
+        self._cycle_volume = math.nan
+        self._run_volumes: list[float] = []
+        self._run_rates: list[FloatArray] = []
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def grid(self) -> CupGrid:
+        """The cup grid."""
+        return self.solver.grid
+
+    @property
+    def cycles(self) -> int:
+        """Gait cycles accounted for so far, N."""
+        return int(self.state.cycles)
+
+    @property
+    def finished(self) -> bool:
+        """Whether ``settings.cycles`` cycles have been accounted for."""
+        return self.cycles >= self.settings.cycles
+
+    @property
+    def time_step(self) -> float:
+        """Time step Dt (s)."""
+        return float(self.solver.time_step)
+
+    # ------------------------------------------------------------------ hooks into the cycle solver
+    def _gap(self, t: float) -> FloatArray:
+        """Extra gap opened by wear at time t (s): d_c + d_h(Q(t)^T r_hat) (m), model.md section 2."""
+        if not self._worn:
+            return np.zeros(self.grid.shape)
+        return self.state.depth_on_cup(self.profile.rotation(t))
+
+    def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
+        rate = wear_rate(result.pressure, result.film, self._speeds[k], self.wear)
+        if k == 0:
+            self._run_volumes.append(0.0)
+            self._run_rates = []
+        self._run_rates.append(rate)
+        self._run_volumes[-1] += float(np.sum(rate * self.grid.node_area)) * self.time_step
+        if self.step_callback is not None:
+            self.step_callback(k, cycle, result)
+
+    # ------------------------------------------------------------------ one update
+    def run_cycle(self) -> tuple[CycleResult, CycleWear, int]:
+        """Solve the gait cycle at the current geometry until periodic; return it and its wear.
+
+        Returns
+        -------
+        result : CycleResult
+            The last call of the cycle solver (its last cycle is the periodic one).
+        wear : CycleWear
+            Wear of the periodic cycle (model.md W2-W3).
+        solved : int
+            Gait cycles solved.
+
+        Raises
+        ------
+        SimulationError
+            A step did not converge or the cycle is not periodic within
+            ``settings.max_cycles_per_update`` cycles.
+        """
+        tol = self.settings.periodic_tolerance
+        limit = self.settings.max_cycles_per_update
+        restart = self.restart
+        initial = None if restart is None else restart.steps
+        reference = None if restart is None else restart.record
+        ref_volume = None if restart is None else restart.cycle_volume_m3
+        solved = 0
+        while True:
+            self._run_volumes = []
+            self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
+            try:
+                result = self.solver.run(initial=initial, reference=reference)
+            except ConvergenceError as exc:
+                raise SimulationError(
+                    f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
+                ) from exc
+            solved += len(result.cycles)
+            volumes = self._run_volumes
+            before = volumes[-2] if len(volumes) >= 2 else ref_volume
+            change = math.inf if not before else abs(volumes[-1] - before) / abs(before)
+            if change < tol:
+                break
+            if solved >= limit:
+                raise SimulationError(
+                    f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): the wear per cycle still "
+                    f"changes by {change:.2%} after {solved} cycles (tolerance {tol:.2%})",
+                    list(self.history),
+                )
+            initial, reference, ref_volume = result.steps, result.last, volumes[-1]
+        wear = self._cycle_wear(self._run_rates)
+        self._cycle_volume = volumes[-1]
+        return result, wear, solved
+
+    def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
+        acc = CycleWearAccumulator(self.grid, self.head_grid)
+        for k, rate in enumerate(rates):
+            acc.add_step(rate, self._rotations[k], self.time_step)
+        cup, head = acc.maps()
+        v_cup, v_head = acc.volumes()
+        return CycleWear(cup=cup, head=head, volume_cup_m3=v_cup, volume_head_m3=v_head)
+
+    def step(self) -> Snapshot:
+        """Run one geometry update (module docstring) and return its snapshot.
+
+        Raises
+        ------
+        SimulationError
+            The cycle failed or gave non-finite wear; the simulation stays at the last update.
+        InvalidParameterError
+            The simulation is already finished.
+        """
+        if self.finished:
+            raise InvalidParameterError(
+                f"the simulation is finished: {self.cycles:g} of {self.settings.cycles:g} cycles done"
+            )
+        t0 = time.perf_counter()
+        result, wear, solved = self.run_cycle()
+        record = result.last
+        finite = all(
+            np.all(np.isfinite(a))
+            for a in (wear.cup, wear.head, record.h_min_m, record.mean_pressure_pa, record.mean_film_m)
+        )
+        if not finite:
+            raise SimulationError(
+                f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): non-finite film, pressure "
+                "or wear in the periodic cycle",
+                list(self.history),
+            )
+        interval = min(int(self.wear.update_interval), self.settings.cycles - self.cycles)
+        self.state.update(wear.cup, wear.head, interval)
+        self._worn = True
+        self.restart = RestartState(result.steps, record, self._cycle_volume)
+        seconds = (
+            time.perf_counter() - t0 + (self.history[-1].seconds if self.history else self.seconds_before)
+        )
+        v_cup, v_head = self.state.volumes()
+        d_cup, d_head = self.state.max_depths()
+        snapshot = Snapshot(
+            index=len(self.history) + 1,
+            cycles=self.cycles,
+            interval=interval,
+            volume_cup_m3=v_cup,
+            volume_head_m3=v_head,
+            max_depth_cup_m=d_cup,
+            max_depth_head_m=d_head,
+            wear_depth_cup=self.state.cup_depth.copy(),
+            wear_depth_head=self.state.head_depth.copy(),
+            cycle=record,
+            cycle_wear=wear,
+            cycles_solved=solved,
+            seconds=seconds,
+        )
+        self.history.append(snapshot)
+        return snapshot
+
+    def snapshots(self) -> Iterator[Snapshot]:
+        """Yield a :class:`Snapshot` after every geometry update until finished.
+
+        Leaving the loop stops the simulation after the update in progress; it can be continued
+        by calling :meth:`snapshots` again.
+        """
+        while not self.finished:
+            yield self.step()
+
+    def run(self) -> list[Snapshot]:
+        """Run to ``settings.cycles`` and return all snapshots (:attr:`history`)."""
+        for _ in self.snapshots():
+            pass
+        return self.history
+
+    # ------------------------------------------------------------------ restoring (results files)
+    def restore(
+        self,
+        history: list[Snapshot],
+        cup_depth: FloatArray,
+        head_depth: FloatArray,
+        restart: RestartState,
+        seconds: float,
+    ) -> None:
+        """Put the simulation in the state of a saved run (used by :func:`hipwear.results.load_simulation`).
+
+        Parameters
+        ----------
+        history : list of Snapshot
+            Updates done.
+        cup_depth, head_depth : ndarray
+            Accumulated wear depths (m), exactly as they were in memory.
+        restart : RestartState
+            The last periodic cycle.
+        seconds : float
+            Wall time so far (s).
+        """
+        cycles = history[-1].cycles if history else 0
+        self.state = WearState(self.grid, self.head_grid, np.array(cup_depth), np.array(head_depth), cycles)
+        self.history = list(history)
+        self.restart = restart
+        self._cycle_volume = restart.cycle_volume_m3
+        self._worn = bool(history)
+        self.seconds_before = float(seconds)

@@ -1,0 +1,80 @@
+"""``hipwear run`` and ``hipwear report``: bad input, overwrite rules, JSON contract, resume (issue 4)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hipwear.cli import main
+from hipwear.results import open_results
+
+REPORT_KEYS = {
+    "wear_rate_mm3_per_MC",
+    "volume_cup_mm3",
+    "volume_head_mm3",
+    "max_depth_cup_um",
+    "max_depth_head_um",
+    "seconds",
+}
+SMALL = ["--preset", "head28", "--grid", "33", "--steps", "10", "--update-interval", "1e5", "--quiet"]
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--kw", "0"], "--kw: coefficient = 0"),
+        (["--kw=-1e-9"], "--kw: coefficient = -1e-09"),
+        (["--cycles", "5e4"], "--cycles: cycles = 50000 is smaller than the update interval 100000"),
+        (["--gait", "walking"], "--gait: gait profile 'walking'"),
+        (["--grid", "60"], "--grid: grid = 60"),
+        (["--cycles", "nan"], "--cycles: cycles must be a finite number"),
+        (["--update-interval", "0"], "--update-interval: update_interval = 0"),
+        (["--power", "9"], "--power: power = 9"),
+    ],
+)
+def test_bad_input_exits_2_and_writes_nothing(
+    flags: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run.nc"
+    assert main(["run", "--preset", "head28", *flags, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and err.count("\n") == 1
+    assert not list(tmp_path.iterdir())
+
+
+def test_output_rules(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    existing = tmp_path / "old.nc"
+    existing.write_bytes(b"keep")
+    assert main(["run", "--out", str(existing)]) == 2
+    assert "exists; use --force" in capsys.readouterr().err
+    assert existing.read_bytes() == b"keep"
+    assert main(["run", "--out", str(tmp_path / "no" / "x.nc")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["run", "--out", str(existing), "--resume", "--force"]) == 2
+    assert main(["run", "--out", str(tmp_path / "none.nc"), "--resume"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["report", str(existing)]) == 2
+    assert "cannot read results file" in capsys.readouterr().err
+
+
+def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "h28.nc"
+    assert main(["run", *SMALL, "--cycles", "2e5", "--out", str(out)]) == 0
+    assert "200,000 cycles" in capsys.readouterr().out
+    assert open_results(out).sizes["cycle"] == 2
+    assert main(["report", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert REPORT_KEYS <= data.keys()
+    assert data["wear_rate_mm3_per_MC"] == []  # shorter than one MC
+    assert abs(data["volume_cup_mm3"] - data["volume_head_mm3"]) < 0.01 * data["volume_cup_mm3"]
+    # continue the finished run to 3e5 cycles
+    assert main(["run", "--out", str(out), "--resume", "--cycles", "3e5", "--quiet"]) == 0
+    assert "resuming" in capsys.readouterr().out
+    ds = open_results(out)
+    assert list(ds["cycles"].values) == [100_000, 200_000, 300_000]
+    assert ds["volume_cup"].values[2] > ds["volume_cup"].values[1] > 0
+    assert main(["report", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "300,000 cycles (complete)" in text and "max depth" in text

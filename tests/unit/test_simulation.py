@@ -1,0 +1,249 @@
+"""Wear driver, results files and report (issue 4; model.md 7.2, 10.2).
+
+One short real simulation (33 nodes, 10 steps per cycle, 3 updates of 1e5 cycles) is shared by
+most tests: the physics of the wear law and the maps is tested in test_wear.py, the transient
+solver in test_transient.py; here the driver, its bookkeeping, the file and the resume.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hipwear import get_preset
+from hipwear.cycle_records import CycleResult
+from hipwear.errors import ConvergenceError, InvalidParameterError, ResultsFileError, SimulationError
+from hipwear.report import report_data, wear_rates_per_mc
+from hipwear.results import (
+    SCHEMA_VERSION,
+    check_writable,
+    load_simulation,
+    open_results,
+    to_dataset,
+    write_results,
+)
+from hipwear.simulation import Simulation, Snapshot
+from hipwear.wear_params import RunSettings, WearLaw
+
+GRID = 33
+STEPS = 10
+INTERVAL = 100_000
+UPDATES = 3
+
+
+def _params():
+    params = get_preset("head28")
+    params.numerics.grid = GRID
+    return params
+
+
+def _simulation(updates: int = UPDATES) -> Simulation:
+    return Simulation(
+        _params(), WearLaw(update_interval=INTERVAL), RunSettings(cycles=updates * INTERVAL, steps=STEPS)
+    )
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory) -> tuple[Simulation, Path]:
+    """The shared simulation, run to the end with the results file written after every update.
+
+    A copy of the file after the second update is kept as ``part.nc`` beside it.
+    """
+    sim = _simulation()
+    path = tmp_path_factory.mktemp("run") / "h28.nc"
+    for snap in sim.snapshots():
+        write_results(sim, path)
+        if snap.index == 2:
+            shutil.copyfile(path, path.with_name("part.nc"))
+    return sim, path
+
+
+def test_bad_settings_are_refused_before_any_work() -> None:
+    with pytest.raises(InvalidParameterError, match="smaller than the update interval"):
+        Simulation(_params(), WearLaw(update_interval=INTERVAL), RunSettings(cycles=INTERVAL // 2))
+    with pytest.raises(InvalidParameterError, match="coefficient"):
+        WearLaw(coefficient=0.0)
+    with pytest.raises(InvalidParameterError, match="gait profile 'walking'"):
+        Simulation(_params(), settings=RunSettings(gait="walking", cycles=INTERVAL))
+
+
+def test_snapshots_count_cycles_and_are_immutable(finished: tuple[Simulation, Path]) -> None:
+    sim, _ = finished
+    assert sim.finished and sim.cycles == UPDATES * INTERVAL
+    assert [s.cycles for s in sim.history] == [INTERVAL * (k + 1) for k in range(UPDATES)]
+    snap = sim.history[-1]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        snap.cycles = 0  # type: ignore[misc]
+    with pytest.raises(ValueError, match="read-only"):
+        snap.wear_depth_cup[0, 0] = 1.0
+    with pytest.raises(InvalidParameterError, match="finished"):
+        sim.step()
+
+
+def test_cup_and_head_volumes_agree_at_every_update(finished: tuple[Simulation, Path]) -> None:
+    """Acceptance 1: |V_cup - V_head| / V_cup < 1 % at every update (model.md 7.2)."""
+    sim, _ = finished
+    volumes = np.array([[s.volume_cup_m3, s.volume_head_m3] for s in sim.history])
+    assert np.all(volumes > 0)
+    assert np.all(np.diff(volumes[:, 0]) > 0)
+    np.testing.assert_array_less(np.abs(volumes[:, 0] - volumes[:, 1]) / volumes[:, 0], 0.01)
+
+
+def test_update_adds_interval_times_the_cycle_wear(finished: tuple[Simulation, Path]) -> None:
+    """W4: d(N + DN) = d(N) + DN d^cycle on both grids."""
+    sim, _ = finished
+    before, after = sim.history[0], sim.history[1]
+    np.testing.assert_allclose(
+        after.wear_depth_cup, before.wear_depth_cup + INTERVAL * after.cycle_wear.cup, rtol=1e-12, atol=1e-22
+    )
+    np.testing.assert_allclose(
+        after.wear_depth_head,
+        before.wear_depth_head + INTERVAL * after.cycle_wear.head,
+        rtol=1e-12,
+        atol=1e-22,
+    )
+    assert after.volume_cup_m3 == pytest.approx(
+        before.volume_cup_m3 + INTERVAL * after.cycle_wear.volume_cup_m3, rel=1e-12
+    )
+
+
+def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Path]) -> None:
+    sim, _ = finished
+    assert sim.history[0].cycles_solved >= 2  # cold start: periodicity needs two cycles
+    for snap in sim.history:
+        assert snap.cycle.change < RunSettings().periodic_tolerance
+        assert snap.cycle.load_error.max() < 1e-3
+
+
+def test_results_file_layout(finished: tuple[Simulation, Path]) -> None:
+    sim, path = finished
+    ds = open_results(path)
+    assert ds.attrs["schema_version"] == SCHEMA_VERSION
+    assert ds.sizes["cycle"] == UPDATES and ds.sizes["step"] == STEPS
+    assert ds.sizes["theta"] == ds.sizes["phi"] == GRID
+    assert ds.sizes["phi_head"] == 2 * (GRID - 1)
+    assert list(ds["cycles"].values) == [s.cycles for s in sim.history]
+    units = {
+        "volume_cup": "mm^3",
+        "volume_head": "mm^3",
+        "max_depth_cup": "um",
+        "max_depth_head": "um",
+        "wear_depth_cup": "um",
+        "wear_depth_head": "um",
+        "h_min": "nm",
+        "h_central": "nm",
+        "p_max": "MPa",
+        "mean_pressure": "MPa",
+        "mean_film": "nm",
+    }
+    for name, unit in units.items():
+        assert ds[name].attrs["units"] == unit, name
+    assert ds["wear_depth_cup"].dims == ("cycle", "theta", "phi")
+    assert ds["wear_depth_head"].dims == ("cycle", "theta_head", "phi_head")
+    assert ds["h_min"].dims == ("cycle", "step")
+    last = sim.history[-1]
+    assert float(ds["volume_cup"][-1]) == pytest.approx(last.volume_cup_m3 * 1e9, rel=1e-12)
+    assert float(ds["max_depth_head"][-1]) == pytest.approx(last.max_depth_head_m * 1e6, rel=1e-12)
+    assert ds.attrs["complete"] == 1
+    assert '"update_interval": 100000' in ds.attrs["wear_law"]
+    assert not list(path.parent.glob(".*.tmp")), "temporary file left behind"
+
+
+def test_resume_repeats_the_uninterrupted_run(finished: tuple[Simulation, Path]) -> None:
+    """Acceptance 5 (in one process): the file after 2 updates, reloaded and finished: same results."""
+    full, path = finished
+    resumed = load_simulation(path.with_name("part.nc"))
+    assert resumed.cycles == 2 * INTERVAL and not resumed.finished
+    resumed.run()
+    a, b = to_dataset(full), to_dataset(resumed)
+    for name in a.data_vars:
+        if name == "seconds":
+            continue
+        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(y, x, rtol=1e-9, atol=0.0, err_msg=name)
+        else:
+            assert np.array_equal(x, y), name
+
+
+def test_failure_keeps_what_was_computed(
+    finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sim = load_simulation(finished[1].with_name("part.nc"))
+    state = sim.state.cup_depth.copy()
+
+    def fail(*args: object, **kwargs: object) -> None:
+        raise ConvergenceError("step 3 did not converge")
+
+    monkeypatch.setattr(sim.solver, "run", fail)
+    with pytest.raises(SimulationError, match=r"update 3 .*step 3 did not converge") as info:
+        sim.step()
+    assert isinstance(info.value.result, list) and len(info.value.result) == 2
+    assert isinstance(info.value.result[0], Snapshot)
+    assert len(sim.history) == 2 and sim.cycles == 2 * INTERVAL
+    np.testing.assert_array_equal(sim.state.cup_depth, state)
+
+
+def test_non_finite_wear_stops_without_updating(
+    finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    full, path = finished
+    sim = load_simulation(path.with_name("part.nc"))
+    state = sim.state.cup_depth.copy()
+    last = full.history[-1]
+    cup = np.array(last.cycle_wear.cup)
+    cup[GRID // 2, GRID // 2] = np.nan
+    poisoned = dataclasses.replace(last.cycle_wear, cup=cup)
+    periodic = CycleResult(
+        cycles=(last.cycle,), steps=full.restart.steps, grid=sim.grid, periodic=True, seconds=0.0
+    )
+    monkeypatch.setattr(sim, "run_cycle", lambda: (periodic, poisoned, 1))
+    with pytest.raises(SimulationError, match="non-finite") as info:
+        sim.step()
+    assert len(info.value.result) == 2 and sim.cycles == 2 * INTERVAL
+    np.testing.assert_array_equal(sim.state.cup_depth, state)
+
+
+def test_results_file_errors(tmp_path: Path, finished: tuple[Simulation, Path]) -> None:
+    existing = tmp_path / "x.nc"
+    existing.write_bytes(b"")
+    with pytest.raises(ResultsFileError, match="exists; use --force"):
+        check_writable(existing)
+    assert check_writable(existing, force=True) == existing
+    with pytest.raises(ResultsFileError, match="does not exist"):
+        check_writable(tmp_path / "missing" / "x.nc")
+    with pytest.raises(ResultsFileError, match="folder"):
+        check_writable(tmp_path)
+    with pytest.raises(ResultsFileError, match="cannot read"):
+        open_results(existing)
+    with pytest.raises(ResultsFileError, match="nothing to save"):
+        to_dataset(_simulation(updates=1))
+    _, path = finished
+    with pytest.raises(InvalidParameterError, match="below the 300000 cycles"):
+        load_simulation(path, cycles=INTERVAL)
+
+
+def test_wear_rates_per_million_cycles() -> None:
+    """Linear interpolation of V(N) from V(0) = 0, differenced per whole MC."""
+    cycles = np.arange(1, 31) * 100_000  # 3 MC in 30 updates
+    volume = 0.05 * np.sqrt(cycles / 1e6)  # mm^3: a falling rate
+    rates = wear_rates_per_mc(cycles, volume)
+    expected = [0.05 * (np.sqrt(k) - np.sqrt(k - 1)) for k in (1, 2, 3)]
+    np.testing.assert_allclose(rates, expected, rtol=1e-12)
+    assert wear_rates_per_mc([250_000, 500_000], [1.0, 2.0]) == []
+    # updates that do not fall on whole MC: V(1 MC) interpolated between 0.75 and 1.5 MC
+    np.testing.assert_allclose(wear_rates_per_mc([750_000, 1_500_000], [3.0, 6.0]), [4.0])
+
+
+def test_report_of_a_short_run(finished: tuple[Simulation, Path]) -> None:
+    sim, path = finished
+    data = report_data(open_results(path))
+    assert data["wear_rate_mm3_per_MC"] == [] and data["table"] == []
+    assert data["volume_cup_mm3"] == pytest.approx(sim.history[-1].volume_cup_m3 * 1e9, rel=1e-12)
+    assert data["max_depth_cup_um"] == pytest.approx(sim.history[-1].max_depth_cup_m * 1e6, rel=1e-12)
+    assert data["volume_mismatch"] < 0.01
+    assert data["cycles"] == UPDATES * INTERVAL and data["complete"] is True
