@@ -75,8 +75,16 @@ def add_wear_commands(subparsers: Any, number: Any, integer: Any, add_preset: An
         help="wear-rate table, volumes and depths of a results file",
         description="Wear rate per million cycles (paper Table 2 layout), volumes and maximum depths.",
     )
-    report.add_argument("path", metavar="FILE.nc", help="results file written by 'hipwear run'")
-    report.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    report.add_argument(
+        "paths", nargs="+", metavar="FILE.nc", help="results file(s) written by 'hipwear run'"
+    )
+    report.add_argument("--json", action="store_true", help="print one JSON object (one file only)")
+    report.add_argument(
+        "--plot",
+        default=None,
+        metavar="FIG.png",
+        help="also save the wear curves of all files (png, svg, pdf)",
+    )
     report.set_defaults(handler=_run_report)
 
 
@@ -186,14 +194,27 @@ def _run_wear(args: argparse.Namespace) -> int:
 
 
 def _run_report(args: argparse.Namespace) -> int:
-    from .report import format_report, report_data
+    from pathlib import Path
+
+    from .report import format_report, plot_wear_curves, report_data
     from .results import open_results
 
-    data = report_data(open_results(args.path))
-    if args.json:
-        from .cli import _print_json
+    if args.json and len(args.paths) > 1:
+        raise InvalidParameterError(f"--json takes one results file, got {len(args.paths)}")
+    if args.plot is not None and Path(args.plot).suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise InvalidParameterError(f"--plot: {args.plot} must end in .png, .svg or .pdf")
+    datasets = [open_results(path) for path in args.paths]
+    for path, ds in zip(args.paths, datasets, strict=True):
+        data = report_data(ds)
+        if args.json:
+            from .cli import _print_json
 
-        _print_json(data)
-    else:
-        print(format_report(data, f"hipwear report: {args.path}"))
+            _print_json(data)
+        else:
+            print(format_report(data, f"hipwear report: {path}"))
+    if args.plot is not None:
+        labels = [Path(p).stem for p in args.paths]
+        plot_wear_curves(datasets, labels, args.plot)
+        if not args.json:
+            print(f"wear curves saved to {args.plot}")
     return 0

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["REPORT_MC", "format_report", "report_data", "wear_rates_per_mc"]
+__all__ = ["REPORT_MC", "format_report", "plot_wear_curves", "report_data", "wear_rates_per_mc"]
 
 REPORT_MC = (1, 2, 4, 6, 8, 12, 15)
 MC = 1_000_000
@@ -112,3 +112,39 @@ def format_report(data: dict[str, Any], title: str = "") -> str:
         f"  max depth: cup {data['max_depth_cup_um']:.4g} um, head {data['max_depth_head_um']:.4g} um"
     )
     return "\n".join(lines)
+
+
+def plot_wear_curves(datasets: list[xr.Dataset], labels: list[str], path: str) -> None:
+    """Save a figure of wear volume and wear rate per MC against cycles for several runs (PNG, SVG, PDF).
+
+    Left: accumulated volume of cup (solid) and head (dashed) against millions of cycles.  Right:
+    cup wear rate of each whole MC (:func:`wear_rates_per_mc`), or, for runs shorter than one MC,
+    the periodic cycle's rate at each update.  Drawn headless with matplotlib's Agg backend.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_v, ax_r) = plt.subplots(1, 2, figsize=(9.0, 3.6), constrained_layout=True)
+    for ds, label in zip(datasets, labels, strict=True):
+        mc = ds["cycles"].values / MC
+        mc0 = np.concatenate([[0.0], mc])
+        (line,) = ax_v.plot(mc0, np.concatenate([[0.0], ds["volume_cup"].values]), label=f"{label} cup")
+        head = np.concatenate([[0.0], ds["volume_head"].values])
+        ax_v.plot(mc0, head, "--", color=line.get_color(), label=f"{label} head")
+        rates = wear_rates_per_mc(ds["cycles"].values, ds["volume_cup"].values)
+        if rates:
+            ax_r.plot(np.arange(1, len(rates) + 1), rates, "o-", color=line.get_color(), label=label)
+        else:
+            ax_r.plot(mc, ds["wear_rate_cup"].values, "o-", color=line.get_color(), label=label)
+    ax_v.set_xlabel("cycles (millions)")
+    ax_v.set_ylabel("wear volume (mm$^3$)")
+    ax_r.set_xlabel("million cycles")
+    ax_r.set_ylabel("cup wear rate (mm$^3$/MC)")
+    ax_r.set_ylim(bottom=0.0)
+    for ax in (ax_v, ax_r):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

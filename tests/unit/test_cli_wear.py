@@ -78,3 +78,9 @@ def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["report", str(out)]) == 0
     text = capsys.readouterr().out
     assert "300,000 cycles (complete)" in text and "max depth" in text
+    figure = tmp_path / "curves.png"
+    assert main(["report", str(out), str(out), "--plot", str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["report", str(out), str(out), "--json"]) == 2
+    assert "--json takes one results file" in capsys.readouterr().err
+    assert main(["report", str(out), "--plot", str(tmp_path / "curves.txt")]) == 2

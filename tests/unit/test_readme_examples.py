@@ -12,13 +12,16 @@ BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), 
 
 
 def test_readme_has_python_examples() -> None:
-    """The README keeps at least the steady and the gait-cycle examples."""
-    assert len(BLOCKS) >= 2
+    """The README keeps at least the steady, the gait-cycle and the wear examples."""
+    assert len(BLOCKS) >= 3
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_smoke_readme_example_runs(index: int, capsys: pytest.CaptureFixture[str]) -> None:
-    """Each ```python block executes and prints finite numbers."""
+def test_smoke_readme_example_runs(
+    index: int, capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each ```python block executes and prints finite numbers (in a scratch folder: one writes a file)."""
+    monkeypatch.chdir(tmp_path)
     exec(compile(BLOCKS[index], f"README.md block {index}", "exec"), {})
     printed = capsys.readouterr().out.split()
     assert printed, "the example printed nothing"
