@@ -28,6 +28,7 @@ from hipwear.results import (
 )
 from hipwear.simulation import Simulation, Snapshot
 from hipwear.wear_params import RunSettings, WearLaw
+from tests.results_compare import assert_same_results
 
 GRID = 33
 STEPS = 10
@@ -159,15 +160,7 @@ def test_resume_repeats_the_uninterrupted_run(finished: tuple[Simulation, Path])
     resumed = load_simulation(path.with_name("part.nc"))
     assert resumed.cycles == 2 * INTERVAL and not resumed.finished
     resumed.run()
-    a, b = to_dataset(full), to_dataset(resumed)
-    for name in a.data_vars:
-        if name == "seconds":
-            continue
-        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(y, x, rtol=1e-9, atol=0.0, err_msg=name)
-        else:
-            assert np.array_equal(x, y), name
+    assert_same_results(to_dataset(full), to_dataset(resumed))
 
 
 def test_failure_keeps_what_was_computed(

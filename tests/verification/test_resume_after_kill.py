@@ -17,11 +17,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from hipwear.errors import ResultsFileError
 from hipwear.results import open_results
+from tests.results_compare import assert_same_results
 
 FLAGS = [
     "--preset", "head28", "--grid", "33", "--steps", "10", "--cycles", "4e5",
@@ -56,7 +56,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
     except ResultsFileError as exc:  # pragma: no cover - the failure this test exists for
         pytest.fail(f"results file unreadable after SIGKILL: {exc}")
     done = partial.sizes["cycle"]
-    assert 1 <= done < 4, "the run was not interrupted"
+    assert 0 < done < 4, "the run was not interrupted"
 
     resumed = subprocess.run(
         [sys.executable, "-m", "hipwear", "run", "--out", str(killed), "--resume", "--quiet"],
@@ -69,12 +69,5 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
 
     a, b = open_results(full), open_results(killed)
     assert list(b["cycles"].values) == list(a["cycles"].values) == [100_000, 200_000, 300_000, 400_000]
-    for name in a.data_vars:
-        if name == "seconds":
-            continue
-        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
-        if x.dtype.kind == "f":
-            np.testing.assert_allclose(y, x, rtol=1e-9, atol=0.0, err_msg=name)
-        else:
-            assert np.array_equal(x, y), name
+    assert_same_results(a, b)
     assert not list(tmp_path.glob(".*.tmp")), "temporary file left behind"
