@@ -21,6 +21,21 @@ from .._jit import jit
 
 
 @jit
+def _face_mobilities(H, sf, i, j):
+    """Return the Poiseuille face coefficients (xe, xw, zn, zs) at interior node (i, j).
+
+    Face-averaged h^3 (model.md 3.3): theta faces i +- 1/2 weighted by sin(theta) there (``sf``),
+    phi faces j +- 1/2 unweighted.
+    """
+    h3 = H[i, j] ** 3
+    xe = sf[i] * 0.5 * (h3 + H[i + 1, j] ** 3)
+    xw = sf[i - 1] * 0.5 * (h3 + H[i - 1, j] ** 3)
+    zn = 0.5 * (h3 + H[i, j + 1] ** 3)
+    zs = 0.5 * (h3 + H[i, j - 1] ** 3)
+    return xe, xw, zn, zs
+
+
+@jit
 def residual(P, H, Ho, sc, sf, ft, gp, dth, dph, kw, ks, so, out):
     """Write the Reynolds residual r = L - C - S at interior nodes into ``out`` (boundary 0)."""
     n0, n1 = P.shape
@@ -35,11 +50,7 @@ def residual(P, H, Ho, sc, sf, ft, gp, dth, dph, kw, ks, so, out):
     for i in range(1, n0 - 1):
         s = sc[i]
         for j in range(1, n1 - 1):
-            h3 = H[i, j] ** 3
-            xe = sf[i] * 0.5 * (h3 + H[i + 1, j] ** 3)
-            xw = sf[i - 1] * 0.5 * (h3 + H[i - 1, j] ** 3)
-            zn = 0.5 * (h3 + H[i, j + 1] ** 3)
-            zs = 0.5 * (h3 + H[i, j - 1] ** 3)
+            xe, xw, zn, zs = _face_mobilities(H, sf, i, j)
             lap = s * (xe * (P[i + 1, j] - P[i, j]) - xw * (P[i, j] - P[i - 1, j])) * idt2
             lap += (zn * (P[i, j + 1] - P[i, j]) - zs * (P[i, j] - P[i, j - 1])) * idp2
             # theta faces i+1/2 (east) and i-1/2 (west)
@@ -175,12 +186,8 @@ def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc,
         j = f - i * n1
         s = sc[i]
         h = H[i, j]
-        h3 = h**3
         dh3 = 3.0 * h * h
-        xe = sf[i] * 0.5 * (h3 + H[i + 1, j] ** 3)
-        xw = sf[i - 1] * 0.5 * (h3 + H[i - 1, j] ** 3)
-        zn = 0.5 * (h3 + H[i, j + 1] ** 3)
-        zs = 0.5 * (h3 + H[i, j - 1] ** 3)
+        xe, xw, zn, zs = _face_mobilities(H, sf, i, j)
         # dr/dP (Poiseuille, linear in P)
         pr[kp] = r
         pc[kp] = f
@@ -278,12 +285,8 @@ def jacobian_diagonal(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, d00, ou
         j = f - i * n1
         s = sc[i]
         h = H[i, j]
-        h3 = h**3
         dh3 = 3.0 * h * h
-        xe = sf[i] * 0.5 * (h3 + H[i + 1, j] ** 3)
-        xw = sf[i - 1] * 0.5 * (h3 + H[i - 1, j] ** 3)
-        zn = 0.5 * (h3 + H[i, j + 1] ** 3)
-        zs = 0.5 * (h3 + H[i, j - 1] ** 3)
+        xe, xw, zn, zs = _face_mobilities(H, sf, i, j)
         dp = -s * (xe + xw) * idt2 - (zn + zs) * idp2
         de = P[i + 1, j] - P[i, j]
         dw = P[i, j] - P[i - 1, j]
