@@ -46,17 +46,19 @@ log = logging.getLogger(__name__)
 
 FLUID, CAVITATED, FLOOR = 0, 1, 2
 
-_SEQUENCE_ABOVE = 65  # cold starts on finer grids begin on the next coarser grid
+SEQUENCE_ABOVE = 65  # cold starts on finer grids begin on the next coarser grid
 _START_SPEED_FACTOR = 10.0  # cold start at 10x eta*omega (film ~4.5x thicker)
 _SPEED_STEP = 3.0  # continuation step in eta*omega, refined on failure
 _MIN_SPEED_STEP = 1.02  # below this step a failure means the branch ends (fold)
 _MAX_FILM_CHANGE = 0.5  # largest relative film change of one Newton step
 _DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
 _MAX_DENSE_WINDOW = 12000  # about 3.5 GB for the dense block, its Schur complement and LU
-_EXACT_BORDER_GRID = 129  # on finer grids the preconditioner drops the window-border couplings
+_EXACT_BORDER_GRID = 0  # above this grid the preconditioner drops the window-border couplings
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 1000  # larger Schur complements are factorised in single precision
+_WINDOW_PRESSURE = 1e-2  # the dense window covers nodes with p above this share of p_max ...
+_WINDOW_MARGIN_DIV = 32  # ... dilated by n // this many nodes (at least 2)
 
 
 @dataclass(frozen=True)
@@ -265,10 +267,21 @@ class _NewtonSolver:
 
     # -- evaluation ---------------------------------------------------------------
     def evaluate(self, pressure: FloatArray, ecc: FloatArray, sigma: FloatArray) -> _Iterate:
+        """Return the iterate at (P, X): film, Reynolds residual, active sets and merit."""
         prob = self.prob
         film = prob.film(pressure, ecc)
         res = prob.operator.residual(pressure, film, prob.film_old)
         self.work += 1
+        return self._score(pressure, ecc, film, res, sigma)
+
+    def rescore(self, it: _Iterate, sigma: FloatArray) -> _Iterate:
+        """Return ``it`` with its active sets and merit for a new row scaling (film and residual reused)."""
+        return self._score(it.pressure, it.ecc, it.film, it.residual, sigma)
+
+    def _score(
+        self, pressure: FloatArray, ecc: FloatArray, film: FloatArray, res: FloatArray, sigma: FloatArray
+    ) -> _Iterate:
+        prob = self.prob
         flat_p = pressure.ravel()[self.interior]
         flat_r = res.ravel()[self.interior]
         flat_h = film.ravel()[self.interior]
@@ -299,9 +312,17 @@ class _NewtonSolver:
         return out
 
     def newton_direction(
-        self, it: _Iterate, window: np.ndarray, rtol: float
+        self, it: _Iterate, window: np.ndarray, rtol: float, sigma: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """Solve J [dP; dX] = -Phi-system for the Newton direction; returns (dP full grid, dX)."""
+        """Solve J [dP; dX] = -Phi-system for the Newton direction; returns (dP full grid, dX).
+
+        GMRES runs on the rows scaled as the merit scales them (``sigma`` on the Reynolds rows,
+        1/D00 on the floor rows, 1/pressure_scale on all node rows), so its relative tolerance
+        bounds the linearised merit: the inexact direction is then a descent direction of the
+        merit the line search tests.  Unscaled, the far-field rows (large h^3, small sigma)
+        dominate the GMRES norm and a direction accurate to ``rtol`` there can raise the merit
+        in the contact (observed as a stalled line search at 129 nodes).
+        """
         prob = self.prob
         n2 = self.n * self.n
         m = self.interior.size
@@ -342,11 +363,16 @@ class _NewtonSolver:
             shape=(m + 3, m + 3),
         )
         precond = self._preconditioner(jac, it, d_h, fluid_pos, window)
-        rhs = -np.concatenate([self.row_residual(it), it.load_err])
+        # row scaling of the merit (see the docstring)
+        scale = np.ones(m + 3)
+        scale[:m] = 1.0 / self.pressure_scale
+        scale[fluid_pos] *= sigma[fluid_pos]
+        scale[floor_pos] /= prob.d00
+        rhs = -scale * np.concatenate([self.row_residual(it), it.load_err])
 
         def matvec(v: FloatArray) -> FloatArray:
             self.work += 1
-            return self._apply_jacobian(
+            return scale * self._apply_jacobian(
                 d_p_full=(rows_red, cols_red, vals),
                 d_h=d_h,
                 fluid_pos=fluid_pos,
@@ -356,8 +382,11 @@ class _NewtonSolver:
                 lr=lr,
             )
 
+        def apply_precond(b: FloatArray) -> FloatArray:
+            return precond.solve(b / scale)
+
         op = spl.LinearOperator((m + 3, m + 3), matvec=matvec, dtype=float)
-        x0 = precond.solve(rhs)
+        x0 = apply_precond(rhs)
         count = [0]
 
         def _count(_: Any) -> None:
@@ -367,7 +396,7 @@ class _NewtonSolver:
             op,
             rhs,
             x0=x0,
-            M=spl.LinearOperator((m + 3, m + 3), matvec=precond.solve),
+            M=spl.LinearOperator((m + 3, m + 3), matvec=apply_precond),
             rtol=rtol,
             atol=0.0,
             restart=40,
@@ -426,7 +455,13 @@ class _NewtonSolver:
             blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
             dense[wfl] = blk
         precond = _SchurPreconditioner(
-            jac, win_red, cav, dense, self.interior.size, self.n <= _EXACT_BORDER_GRID
+            jac,
+            win_red,
+            cav,
+            dense,
+            np.flatnonzero(it.kind == CAVITATED),
+            self.interior.size,
+            self.n <= _EXACT_BORDER_GRID,
         )
         self._cache = (precond, window.copy(), it.kind.copy())
         self.rebuilds += 1
@@ -489,10 +524,13 @@ class _NewtonSolver:
 class _SchurPreconditioner:
     """Exact solve of the local-plus-window Jacobian by a Schur complement on the window.
 
-    A cavitated node's row is the identity (dP_i = b_i, model.md 3.2), so cavitated window nodes
-    join the sparse part: the dense Schur complement spans only the fluid and floor nodes of the
-    window (and the eccentricity), and the elastic couplings of cavitated columns into them enter
-    the right-hand side (``dense_zc``).
+    A cavitated node's row is the identity (dP_i = b_i, model.md 3.2), so every cavitated node
+    (inside the window or not) is eliminated first: its value is its right-hand side, and its
+    columns (sparse couplings, and the elastic couplings of cavitated window columns into the
+    window rows, ``dense_zc``) move to the right-hand side.  The remaining unknowns split into the
+    sparse part ``f`` (non-cavitated nodes outside the window), factorised by sparse LU, and the
+    dense Schur complement on ``z`` (the fluid and floor nodes of the window, and the
+    eccentricity).
 
     Parameters
     ----------
@@ -504,6 +542,8 @@ class _SchurPreconditioner:
         Which window nodes are cavitated.
     dense : ndarray (number of non-cavitated window nodes, window.size)
         Elastic block of the non-cavitated window rows over all window columns.
+    cavitated_all : ndarray of int
+        Reduced indices of all cavitated nodes (identity rows of ``jac``).
     m : int
         Number of interior nodes.
     exact_border : bool
@@ -517,6 +557,7 @@ class _SchurPreconditioner:
         window: np.ndarray,
         cavitated: np.ndarray,
         dense: FloatArray,
+        cavitated_all: np.ndarray,
         m: int,
         exact_border: bool,
     ) -> None:
@@ -524,10 +565,12 @@ class _SchurPreconditioner:
         keep = ~cavitated
         n_w = int(np.count_nonzero(keep))
         z = np.concatenate([window[keep], np.arange(m, m + 3)])
-        is_z = np.zeros(size, dtype=bool)
-        is_z[z] = True
-        f = np.flatnonzero(~is_z)
-        self.f, self.z = f, z
+        c = np.asarray(cavitated_all, dtype=np.int64)
+        sparse_part = np.ones(size, dtype=bool)
+        sparse_part[z] = False
+        sparse_part[c] = False
+        f = np.flatnonzero(sparse_part)
+        self.f, self.z, self.c = f, z, c
         self.cav_cols = window[cavitated]
         self.dense_zc = np.ascontiguousarray(dense[:, cavitated])
         jac = jac.tocsr()
@@ -535,6 +578,8 @@ class _SchurPreconditioner:
         rows_z = jac[z]
         a_ff = rows_f[:, f].tocsc()
         a_fz = rows_f[:, z].tocsc()
+        self.a_fc = rows_f[:, c].tocsr()
+        self.a_zc = rows_z[:, c].tocsr()
         a_zf = rows_z[:, f].tocsr()
         a_zz = rows_z[:, z].toarray()
         a_zz[:n_w, :n_w] += dense[:, keep]
@@ -565,8 +610,9 @@ class _SchurPreconditioner:
 
     def solve(self, b: FloatArray) -> FloatArray:
         b = np.asarray(b).ravel()
-        yf = self.lu_ff.solve(b[self.f])
-        rhs = b[self.z] - self.a_zf @ yf
+        xc = b[self.c]
+        yf = self.lu_ff.solve(b[self.f] - self.a_fc @ xc)
+        rhs = b[self.z] - self.a_zc @ xc - self.a_zf @ yf
         if self.cav_cols.size:
             rhs[: self.n_w] -= self.dense_zc @ b[self.cav_cols]
         if self.single:
@@ -575,6 +621,7 @@ class _SchurPreconditioner:
             zz = sla.lu_solve(self.lu_s, rhs, check_finite=False)
         xf = yf - self.y @ zz[self.nz_cols] if self.nz_cols.size else yf
         out = np.empty_like(b)
+        out[self.c] = xc
         out[self.f] = xf
         out[self.z] = zz
         return out
@@ -632,9 +679,9 @@ def _window(prob: SteadyProblem, it: _Iterate, interior_mask: np.ndarray) -> np.
 
     n = prob.grid.n
     p = it.pressure
-    core = p > 1e-3 * float(p.max()) if p.max() > 0 else np.zeros_like(p, dtype=bool)
+    core = p > _WINDOW_PRESSURE * float(p.max()) if p.max() > 0 else np.zeros_like(p, dtype=bool)
     core |= it.film < 4.0 * prob.h0 if prob.floor else False
-    margin = max(2, n // 32)
+    margin = max(2, n // _WINDOW_MARGIN_DIV)
     win = binary_dilation(core, iterations=margin) & interior_mask
     return np.flatnonzero(win.ravel())
 
@@ -663,7 +710,7 @@ def _newton(
         core = _window(prob, it, interior_mask)
         if not np.all(np.isin(core, window)):
             window = np.union1d(window, core)
-        dp, dx = solver.newton_direction(it, window, rtol=1e-3)
+        dp, dx = solver.newton_direction(it, window, rtol=1e-3, sigma=sigma)
         # trust region: the linearised film change may not exceed half the film anywhere, so a
         # step cannot jump past the floor onto the fully floored branch (a spurious solution)
         dh = prob.deformation(dp)[1:-1, 1:-1] - np.tensordot(dx, prob.grid.r_hat[:, 1:-1, 1:-1], axes=1)
@@ -685,7 +732,7 @@ def _newton(
             return it, False, merit0, k
         it = best
         sigma = _row_scaling(prob, it.pressure, it.film, solver)
-        it = solver.evaluate(it.pressure, it.ecc, sigma)
+        it = solver.rescore(it, sigma)
         solver.history.append(it.merit / merit0)
         log.debug(
             "newton %d alpha %.3g merit %.3e load %.2e",
@@ -775,7 +822,7 @@ def solve_steady(
         if not converged:
             it, converged, _, k, reached = _continuation(prob, solver)
             iterations += k
-    elif prob.grid.n > _SEQUENCE_ABOVE:
+    elif prob.grid.n > SEQUENCE_ABOVE:
         coarse = _coarse_solution(prob)
         pressure, ecc = _prolong(coarse, prob)
         it, converged, _, iterations = _newton(prob, pressure, ecc, **_newton_options(prob, solver))

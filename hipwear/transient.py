@@ -12,6 +12,14 @@ t = 0; every later step is transient, the first step of a cycle following the la
 before.  Warm start: the same step of the previous cycle once there is one (it is the closer
 guess near periodicity), else the previous step.
 
+Grid sequencing: a cold start on a grid finer than 65 nodes first makes the cycle periodic on
+the grid with half the intervals (recursively), then takes each of its steps, interpolated, as
+the warm start of the same step of the first fine cycle, whose step 0 follows the coarse cycle's
+last step interpolated (its film is the squeeze term's previous film; the fine grid's steady
+start would leave a start-up transient that takes a cycle more to decay).  Started from the
+previous step instead, the first fine steps must move the cavitation front across most of the
+domain, one grid line per Newton iteration (129 nodes: 100+ iterations per step, 757 s cold).
+
 Periodicity: cycle k is periodic when, at every step, h_min changes by less than
 ``periodic_tolerance`` (1 %) from cycle k-1.  Where h_min sits on the boundary-film floor in both
 cycles (the usual case: the outlet side lobes touch the 20 nm floor at every step, model.md 11
@@ -31,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult, periodicity_change
-from .ehl import SteadyProblem, SteadyResult, solve_steady
+from .ehl import SEQUENCE_ABOVE, SteadyProblem, SteadyResult, solve_steady
 from .errors import ConvergenceError, InvalidParameterError
 from .gait import GaitProfile
 from .grid import CupGrid, FloatArray
@@ -271,7 +279,8 @@ class CycleSolver:
             A previous periodic cycle on the same grid and steps (``CycleResult.steps``, e.g.
             before a wear update): its steps are the warm starts of the first cycle, whose step 0
             then follows its last step.  Without it the first cycle starts from the steady
-            solution at t = 0.
+            solution at t = 0, or, on grids above 65 nodes, from the coarse grid's periodic
+            cycle (module docstring).
         reference : CycleRecord, optional
             The record of the cycle ``initial`` came from.  The first cycle is then tested for
             periodicity against it, so that after a small geometry update one cycle can suffice
@@ -298,7 +307,12 @@ class CycleSolver:
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
         if guesses is None:
-            first = previous = self.steady_start()
+            if self.grid.n > SEQUENCE_ABOVE:
+                coarse = self._coarse_cycle().steps
+                guesses = list(coarse)
+                previous = self._interpolated(coarse[-1], len(coarse) - 1)
+            else:
+                first = previous = self.steady_start()
         else:
             previous = guesses[-1]
         records: list[CycleRecord] = []
@@ -337,6 +351,54 @@ class CycleSolver:
             f"by {records[-1].change:.2%} between the last two (tolerance {self.periodic_tolerance:.2%})",
             partial,
         )
+
+    def _coarse_cycle(self) -> CycleResult:
+        """Return the periodic cycle on the grid with half the intervals (grid sequencing)."""
+        params = HipParams.from_dict(self.params.to_dict())
+        params.numerics.grid = self.grid.coarsen().n
+        fine_gap = self.gap
+        coarse = CycleSolver(
+            params,
+            self.profile,
+            self.n_steps,
+            self.kinematics,
+            max_cycles=self.max_cycles,
+            periodic_tolerance=self.periodic_tolerance,
+            step_tolerance=None,
+            load_tolerance=None,
+            max_step_iterations=None,
+            gap=None if fine_gap is None else (lambda t: np.asarray(fine_gap(t))[::2, ::2]),
+        )
+        log.info("cold start on %d nodes: first the periodic cycle on %d nodes", self.grid.n, coarse.grid.n)
+        return coarse.run()
+
+    def _interpolated(self, coarse: SteadyResult, k: int) -> SteadyResult:
+        """Return the coarse-grid state of step ``k`` interpolated onto this grid (unsolved).
+
+        Pressure and eccentricity as :func:`prescribed_state` takes them; the film is the coarse
+        film interpolated (not recomputed from the interpolated pressure, whose deformation differs
+        by more than the nanometre film): it is the previous film H^{n-1} of the squeeze term of
+        the first fine step.
+        """
+        from scipy.interpolate import RegularGridInterpolator
+
+        src, dst = coarse.grid, self.grid
+        points = np.stack(np.meshgrid(dst.theta, dst.phi - dst.inclination, indexing="ij"), axis=-1)
+
+        def interp(values: Any) -> FloatArray:
+            axes = (src.theta, src.phi - src.inclination)
+            return np.asarray(RegularGridInterpolator(axes, np.asarray(values))(points))
+
+        self.problem.set_operating_point(self.loads[k], self.omegas[k], self.time_step)
+        self._set_gap(float(self.times[k]))
+        pressure = np.maximum(interp(coarse.pressure), 0.0)
+        pressure[[0, -1], :] = 0.0
+        pressure[:, [0, -1]] = 0.0
+        state = prescribed_state(self.problem, coarse.eccentricity_m, pressure)
+        film = interp(coarse.film)
+        film.setflags(write=False)
+        i, j = dst.nearest_node(self.problem.load)
+        return replace(state, film=film, h_min_m=float(film[1:-1, 1:-1].min()), h_central_m=float(film[i, j]))
 
     def advance_cycle(
         self,

@@ -93,7 +93,8 @@ def test_warm_start_from_the_same_solution_needs_at_most_two_iterations() -> Non
 
 def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     """With exact borders the preconditioner inverts the local Jacobian plus the dense window block;
-    cavitated rows are identity rows, and their window columns' dense couplings still count."""
+    cavitated rows (inside and outside the window) are identity rows, eliminated first, and their
+    window columns' dense couplings still count."""
     import scipy.sparse as sp
 
     from hipwear.ehl import _SchurPreconditioner
@@ -105,14 +106,16 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     window = np.array([3, 7, 8, 15, 16, 22, 30, 41, 42, 50], dtype=np.int64)
     cavitated = np.zeros(window.size, dtype=bool)
     cavitated[[1, 5, 8]] = True
-    for node in window[cavitated]:  # identity rows
+    outside = np.array([0, 11, 12, 33, 57], dtype=np.int64)  # cavitated nodes outside the window
+    cavitated_all = np.sort(np.concatenate([window[cavitated], outside]))
+    for node in cavitated_all:  # identity rows
         local[node, :] = 0.0
         local[node, node] = 1.0
     jac = sp.csr_matrix(local)
     dense = rng.random((int((~cavitated).sum()), window.size))
     full = jac.toarray()
     full[np.ix_(window[~cavitated], window)] += dense
-    precond = _SchurPreconditioner(jac, window, cavitated, dense, m, exact_border=True)
+    precond = _SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
     b = rng.random(m + 3)
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
 

@@ -10,7 +10,8 @@ cycle solve is computed once per module.  Run with ``pytest --runslow``.  Measur
   cycle-mean h_c 54.3 nm = 0.95 x 57 nm (stance mean 51.2 nm = 0.90 x).
 * Head 36 / Head 28 central film at the stance steps (t <= 0.6 s): at least 1.35.
 * Head 28, 200 steps: cycle-mean h_c 38.0 nm (-1.3 %), stance mean 36.4 nm (-1.8 %), max p_max
-  44.36 MPa (-0.04 %).  129 nodes: periodic after 4 cycles, cycle-mean h_c 39.5 nm (+2.5 %),
+  44.36 MPa (-0.04 %).  129 nodes (grid sequencing: the 65-node periodic cycle first, 3
+  cycles, then 3 cycles on 129 nodes, 140 s in all): cycle-mean h_c 39.5 nm (+2.5 %),
   stance mean 39.1 nm (+5.5 %: the stance film is the less grid-converged), max p_max 44.37 MPa
   (-0.01 %); h_c 34.0-45.3 nm, h_min 20.0-33.7 nm.
 
@@ -22,7 +23,6 @@ below the 2 rad/s of the reference table.
 
 from __future__ import annotations
 
-import os
 from functools import cache
 
 import numpy as np
@@ -75,10 +75,15 @@ def test_time_step_convergence_200_vs_100_steps() -> None:
     assert fine.p_max_pa.max() == pytest.approx(coarse.p_max_pa.max(), rel=0.03)
 
 
-@pytest.mark.skipif(
-    os.environ.get("HIPWEAR_CYCLE_129") != "1",
-    reason="the cold 129-node cycles take about 9 minutes: set HIPWEAR_CYCLE_129=1",
-)
+def test_cold_cycle_on_129_nodes_is_periodic_within_three_cycles() -> None:
+    """Grid sequencing (the 65-node periodic cycle as warm starts) keeps the fine cold start at
+    3 cycles; started from the fine steady solution it needed 4 and 757 s (measured)."""
+    result = _cycle("head28", grid=129)
+    assert result.periodic and result.cycles_to_periodic <= 3
+    for record in result.cycles:
+        assert record.load_error.max() <= 1e-3
+
+
 def test_grid_convergence_129_vs_65_nodes() -> None:
     """Cycle-mean h_c and cycle-max p_max change by < 3 % from 65 to 129 nodes (Head 28);
     measured +2.5 % and -0.01 % (h_c close to the bound; model.md 10.7 quotes about 1 % per
