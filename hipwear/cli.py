@@ -69,6 +69,7 @@ _FLAG_OF_PARAMETER = {
     "coefficient": "--kw",
     "power": "--power",
     "update_interval": "--update-interval",
+    "max_deposit": "--max-deposit",
 }
 
 

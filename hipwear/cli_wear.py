@@ -64,6 +64,13 @@ def add_wear_commands(subparsers: Any, number: Any, integer: Any, add_preset: An
     )
     run.add_argument("--kw", type=number, default=None, metavar="MM3_PER_NM", help="k_w in mm^3/(N m)")
     run.add_argument("--power", type=number, default=None, metavar="A", help="film-factor power a (2.24)")
+    run.add_argument(
+        "--max-deposit",
+        type=number,
+        default=None,
+        metavar="NM",
+        help="largest wear depth per update in nm: shorter updates where DN would deposit more (off)",
+    )
     run.add_argument("--out", required=True, metavar="FILE.nc", help="results file (netCDF)")
     run.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     run.add_argument("--force", action="store_true", help="overwrite an existing --out")
@@ -110,6 +117,8 @@ def _wear_params(args: argparse.Namespace) -> tuple[HipParams, Any, Any]:
         law["coefficient"] = args.kw
     if args.power is not None:
         law["power"] = args.power
+    if args.max_deposit is not None:
+        law["max_deposit"] = args.max_deposit
     wear = WearLaw(**law)
     cycles = 15_000_000 if args.cycles is None else args.cycles
     settings = RunSettings(cycles=cycles, gait=str(args.gait), steps=args.steps)

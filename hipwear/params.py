@@ -108,6 +108,8 @@ class ParamsBase(param.Parameterized):
                 raise InvalidParameterError(f"{key} must be one of {choices}, got {value!r}")
             return value
         if isinstance(p, param.Number):
+            if value is None and p.allow_None:
+                return None
             return cls._check_number(key, p, value)
         return value
 

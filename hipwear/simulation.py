@@ -16,7 +16,8 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
 2. the wear of that periodic cycle is accumulated per time step on the cup grid and, through
    Q(t_k), on the head grid (:class:`hipwear.wear.CycleWearAccumulator`);
 3. the geometry is updated with DN times the cycle maps (DN = ``WearLaw.update_interval``; the
-   last update takes the cycles left), and an immutable :class:`Snapshot` is recorded.
+   last update takes the cycles left; with ``WearLaw.max_deposit`` set, fewer cycles where DN
+   would deposit more than that depth), and an immutable :class:`Snapshot` is recorded.
 
 The wear of the update from N to N + DN is thus the wear of the periodic cycle at the geometry
 of N.  A failure (a step that does not converge, a cycle that does not become periodic, a
@@ -365,7 +366,8 @@ class Simulation:
                 "or wear in the periodic cycle",
                 list(self.history),
             )
-        interval = min(int(self.wear.update_interval), self.settings.cycles - self.cycles)
+        depth_rate = max(float(np.max(wear.cup)), float(np.max(wear.head)))
+        interval = self.wear.cycles_for_update(depth_rate, self.settings.cycles - self.cycles)
         self.state.update(wear.cup, wear.head, interval)
         self._worn = True
         self.restart = RestartState(result.steps, record, self._cycle_volume)

@@ -39,6 +39,7 @@ class WearLaw(ParamsBase):
         "power": "",
         "floor_thickness": "nm",
         "update_interval": "cycles",
+        "max_deposit": "nm",
     }
 
     coefficient = param.Number(
@@ -59,6 +60,14 @@ class WearLaw(ParamsBase):
     )
     update_interval = param.Integer(
         100000, bounds=(1, 10_000_000), doc="Geometry-update interval DN (cycles), model.md 7.2."
+    )
+    max_deposit = param.Number(
+        None,
+        allow_None=True,
+        bounds=(0.1, 10000.0),
+        doc="Largest wear depth one geometry update may add on either surface (nm): an update "
+        "whose DN cycles would deposit more covers only the cycles that deposit this much "
+        "(step-size control of the explicit update, model.md W4).  None: every update covers DN.",
     )
 
     @classmethod
@@ -87,6 +96,21 @@ class WearLaw(ParamsBase):
     def floor_thickness_m(self) -> float:
         """Boundary-film floor h_0 (m)."""
         return float(self.floor_thickness) * 1e-9
+
+    def cycles_for_update(self, depth_rate_m: float, remaining: int) -> int:
+        """Return the cycles the next update covers (>= 1).
+
+        Parameters
+        ----------
+        depth_rate_m : float
+            Largest wear depth per cycle on either surface (m/cycle) of the periodic cycle.
+        remaining : int
+            Cycles left in the run.
+        """
+        cycles = min(int(self.update_interval), int(remaining))
+        if self.max_deposit is not None and depth_rate_m > 0.0:
+            cycles = min(cycles, int(float(self.max_deposit) * 1e-9 / depth_rate_m))
+        return max(1, cycles)
 
 
 class RunSettings(ParamsBase):

@@ -32,6 +32,10 @@ SMALL = ["--preset", "head28", "--grid", "33", "--steps", "10", "--update-interv
         (["--cycles", "nan"], "--cycles: cycles must be a finite number"),
         (["--update-interval", "0"], "--update-interval: update_interval = 0"),
         (["--power", "9"], "--power: power = 9"),
+        (
+            ["--max-deposit", "0"],
+            "--max-deposit: max_deposit = 0 nm is out of range: valid range 0.1 to 10000 nm",
+        ),
     ],
 )
 def test_bad_input_exits_2_and_writes_nothing(

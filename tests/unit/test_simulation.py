@@ -112,6 +112,36 @@ def test_update_adds_interval_times_the_cycle_wear(finished: tuple[Simulation, P
     )
 
 
+def test_max_deposit_shortens_the_updates_that_would_deposit_more(
+    finished: tuple[Simulation, Path], tmp_path: Path
+) -> None:
+    """With ``max_deposit`` no update adds more depth than that on either surface: the first
+    update covers only the cycles that deposit it, and the run still ends at the requested cycles.
+    The limit and the variable intervals survive the results file and a resume."""
+    first = finished[0].history[0]
+    limit_nm = 0.4 * max(first.max_depth_cup_m, first.max_depth_head_m) * 1e9
+    law = WearLaw(update_interval=INTERVAL, max_deposit=limit_nm)
+    sim = Simulation(_params(), law, RunSettings(cycles=INTERVAL, steps=STEPS))
+    path = tmp_path / "limited.nc"
+    snap = sim.step()
+    write_results(sim, path)
+    assert snap.interval == int(
+        limit_nm * 1e-9 / max(first.cycle_wear.cup.max(), first.cycle_wear.head.max())
+    )
+    assert 0 < snap.interval < INTERVAL
+    resumed = load_simulation(path)
+    assert resumed.wear.max_deposit == pytest.approx(limit_nm)
+    previous = (snap.max_depth_cup_m, snap.max_depth_head_m, snap.wear_depth_cup, snap.wear_depth_head)
+    for snap in resumed.snapshots():
+        assert snap.max_depth_cup_m - previous[0] <= limit_nm * 1e-9 * (1 + 1e-12)
+        assert snap.max_depth_head_m - previous[1] <= limit_nm * 1e-9 * (1 + 1e-12)
+        assert np.max(snap.wear_depth_cup - previous[2]) <= limit_nm * 1e-9 * (1 + 1e-12)
+        assert np.max(snap.wear_depth_head - previous[3]) <= limit_nm * 1e-9 * (1 + 1e-12)
+        previous = (snap.max_depth_cup_m, snap.max_depth_head_m, snap.wear_depth_cup, snap.wear_depth_head)
+    assert resumed.cycles == INTERVAL and len(resumed.history) >= 3
+    assert sum(s.interval for s in resumed.history) == INTERVAL
+
+
 def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Path]) -> None:
     sim, _ = finished
     assert sim.history[0].cycles_solved >= 2  # cold start: periodicity needs two cycles
