@@ -12,7 +12,8 @@ Finding (recorded as strict expected failures): at DN = 1e5 the explicit update 
 too coarse for this model's running-in.  One update deposits about 0.1 um, three to five times
 the film, and the pressure redistributes strongly after it, so the 2 k_w and 3 k_w curves lie
 up to 10 % (volume) and 40 % (max depth) above the k_w curve early on, and halving DN changes
-the 0.4 MC volume by 2.2 %.  With DN = 2.5e4 halving changes it by 0.4 % (asserted).
+the 0.4 MC volume by 2.2 %.  With DN = 2.5e4 halving changes it by 0.4 % (asserted), and with
+the deposit per update limited to 25 nm (``WearLaw.max_deposit``) 3 k_w coincides with k_w.
 """
 
 from __future__ import annotations
@@ -28,11 +29,13 @@ KW = 1.3e-9  # mm^3/(N m), model.md 7.3
 DN = 100_000
 
 
-def _run(kw: float, cycles: int, interval: int = DN) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _run(
+    kw: float, cycles: int, interval: int = DN, max_deposit: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return cycles, cup volume (m^3) and max cup depth (m) at each update of a Head 36 run."""
     params = get_preset("head36")
     params.numerics.grid = 33
-    law = WearLaw(coefficient=kw, update_interval=interval)
+    law = WearLaw(coefficient=kw, update_interval=interval, max_deposit=max_deposit)
     sim = Simulation(params, law, RunSettings(cycles=cycles, steps=10))
     history = sim.run()
     n = np.array([s.cycles for s in history], dtype=float)
@@ -71,3 +74,14 @@ def test_halving_the_update_interval_changes_the_volume_little(interval: int) ->
     _, v_full, _ = _run(KW, 400_000, interval)
     _, v_half, _ = _run(KW, 400_000, interval // 2)
     assert abs(v_half[-1] - v_full[-1]) / v_full[-1] < 0.01
+
+
+@pytest.mark.slow
+def test_kw_scaling_holds_when_the_deposit_per_update_is_limited() -> None:
+    """With ``max_deposit`` (25 nm) the explicit update is refined where it deposits most, and
+    (3 k_w, 0.4 MC) coincides with (k_w, 1.2 MC) against k_w N within the issue's 2 %."""
+    base_n, base_v, base_d = _run(KW, 1_200_000, max_deposit=25.0)
+    n, v, d = _run(3 * KW, 400_000, max_deposit=25.0)
+    kwn_base, kwn = KW * base_n, 3 * KW * n
+    np.testing.assert_allclose(v, np.interp(kwn, kwn_base, base_v), rtol=0.02)
+    np.testing.assert_allclose(d, np.interp(kwn, kwn_base, base_d), rtol=0.02)
