@@ -30,6 +30,7 @@ import contextlib
 import json
 import logging
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, NoReturn
@@ -503,3 +504,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         sys.stderr.write(f"{prog}: error: this solver is not available in this build ({exc})\n")
         return EXIT_FAILURE
+    except BrokenPipeError:
+        # the reader of stdout went away (``hipwear report f.nc | head``): stop quietly, as Unix
+        # tools do, and keep Python from complaining again when it flushes stdout at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK

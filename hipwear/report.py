@@ -8,6 +8,7 @@ the run are reported.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -50,9 +51,12 @@ def report_data(ds: xr.Dataset) -> dict[str, Any]:
     ``table`` (rows at :data:`REPORT_MC` inside the run: ``MC``, cup and head rates and % of the
     first), ``volume_cup_mm3``, ``volume_head_mm3``, ``max_depth_cup_um``, ``max_depth_head_um``
     (at the end), ``cycles``, ``complete``, ``seconds`` (wall time of the run), ``grid``,
-    ``gait``, ``volume_mismatch`` (|V_cup - V_head| / V_cup at the end).
+    ``gait``, ``volume_mismatch`` (|V_cup - V_head| / V_cup at the end), ``updates`` (geometry
+    updates), ``update_interval`` (DN, cycles) and ``max_deposit_nm`` (the deposit limit per
+    update, None when off).
     """
     cycles = ds["cycles"].values
+    law = json.loads(ds.attrs.get("wear_law", "{}"))
     cup = wear_rates_per_mc(cycles, ds["volume_cup"].values)
     head = wear_rates_per_mc(cycles, ds["volume_head"].values)
     table = []
@@ -83,6 +87,9 @@ def report_data(ds: xr.Dataset) -> dict[str, Any]:
         "seconds": float(ds.attrs.get("seconds", math.nan)),
         "grid": int(ds.sizes["theta"]),
         "gait": str(ds.attrs.get("gait_name", "")),
+        "updates": int(ds.sizes["cycle"]),
+        "update_interval": law.get("update_interval"),
+        "max_deposit_nm": law.get("max_deposit"),
     }
 
 
@@ -94,6 +101,12 @@ def format_report(data: dict[str, Any], title: str = "") -> str:
         f"  {data['cycles']:,} cycles ({state}), grid {data['grid']}, gait {data['gait']}, "
         f"{data['seconds']:.1f} s wall time"
     )
+    if data.get("update_interval") is not None:
+        limit = data.get("max_deposit_nm")
+        lines.append(
+            f"  {data['updates']} geometry updates, DN = {data['update_interval']:g} cycles"
+            + (f", at most {limit:g} nm deposited per update" if limit is not None else "")
+        )
     if data["table"]:
         lines.append("  wear rate (mm^3 per million cycles)")
         lines.append(f"  {'MC':>4} {'cup':>12} {'% of 1st':>9} {'head':>12} {'% of 1st':>9}")

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -71,6 +74,21 @@ def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["report", str(out), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert REPORT_KEYS <= data.keys()
+    assert data["updates"] == 2 and data["update_interval"] == 100_000 and data["max_deposit_nm"] is None
+    # a reader that is gone before the report is written (``hipwear report f.nc | true``, as
+    # when ``| head`` has read enough): no traceback, exit 0
+    piped = subprocess.run(
+        [
+            "bash",
+            "-c",
+            f"{shlex.quote(sys.executable)} -m hipwear report {shlex.quote(str(out))} | true; "
+            "echo ${PIPESTATUS[0]}",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert "Traceback" not in piped.stderr and piped.stdout.strip() == "0", piped.stderr
     assert data["wear_rate_mm3_per_MC"] == []  # shorter than one MC
     assert abs(data["volume_cup_mm3"] - data["volume_head_mm3"]) < 0.01 * data["volume_cup_mm3"]
     # continue the finished run to 3e5 cycles

@@ -270,3 +270,5 @@ def test_report_of_a_short_run(finished: tuple[Simulation, Path]) -> None:
     assert data["max_depth_cup_um"] == pytest.approx(sim.history[-1].max_depth_cup_m * 1e6, rel=1e-12)
     assert data["volume_mismatch"] < 0.01
     assert data["cycles"] == UPDATES * INTERVAL and data["complete"] is True
+    assert data["updates"] == UPDATES and data["update_interval"] == INTERVAL
+    assert data["max_deposit_nm"] is None
