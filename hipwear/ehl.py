@@ -40,7 +40,7 @@ from .params import HipParams, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
 
-__all__ = ["SteadyProblem", "SteadyResult", "solve_steady"]
+__all__ = ["SteadyProblem", "SteadyResult", "interpolate_field", "solve_steady"]
 
 log = logging.getLogger(__name__)
 
@@ -946,18 +946,23 @@ def _restrict(field_: FloatArray) -> FloatArray:
     return np.ascontiguousarray(field_[::2, ::2])
 
 
-def _prolong(initial: SteadyResult, prob: SteadyProblem) -> tuple[FloatArray, FloatArray]:
-    """Interpolate a solution (any grid of the same domain) to ``prob``'s grid, dimensionless."""
+def interpolate_field(src: CupGrid, values: Any, dst: CupGrid) -> FloatArray:
+    """Return a field on grid ``src`` bilinearly interpolated onto grid ``dst`` (same domain)."""
     from scipy.interpolate import RegularGridInterpolator
 
+    interp = RegularGridInterpolator((src.theta, src.phi - src.inclination), np.asarray(values))
+    th, ph = np.meshgrid(dst.theta, dst.phi - dst.inclination, indexing="ij")
+    return np.asarray(interp(np.stack([th, ph], axis=-1)))
+
+
+def _prolong(initial: SteadyResult, prob: SteadyProblem) -> tuple[FloatArray, FloatArray]:
+    """Interpolate a solution (any grid of the same domain) to ``prob``'s grid, dimensionless."""
     src = initial.grid
     dst = prob.grid
     if src.n == dst.n:
         pressure = np.array(initial.pressure) / prob.p_scale
     else:
-        interp = RegularGridInterpolator((src.theta, src.phi - src.inclination), np.asarray(initial.pressure))
-        th, ph = np.meshgrid(dst.theta, dst.phi - dst.inclination, indexing="ij")
-        pressure = interp(np.stack([th, ph], axis=-1)) / prob.p_scale
+        pressure = interpolate_field(src, initial.pressure, dst) / prob.p_scale
     pressure[[0, -1], :] = 0.0
     pressure[:, [0, -1]] = 0.0
     pressure = np.maximum(pressure, 0.0)

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult, periodicity_change
-from .ehl import SEQUENCE_ABOVE, SteadyProblem, SteadyResult, solve_steady
+from .ehl import SEQUENCE_ABOVE, SteadyProblem, SteadyResult, interpolate_field, solve_steady
 from .errors import ConvergenceError, InvalidParameterError
 from .gait import GaitProfile
 from .grid import CupGrid, FloatArray
@@ -380,22 +380,14 @@ class CycleSolver:
         by more than the nanometre film): it is the previous film H^{n-1} of the squeeze term of
         the first fine step.
         """
-        from scipy.interpolate import RegularGridInterpolator
-
         src, dst = coarse.grid, self.grid
-        points = np.stack(np.meshgrid(dst.theta, dst.phi - dst.inclination, indexing="ij"), axis=-1)
-
-        def interp(values: Any) -> FloatArray:
-            axes = (src.theta, src.phi - src.inclination)
-            return np.asarray(RegularGridInterpolator(axes, np.asarray(values))(points))
-
         self.problem.set_operating_point(self.loads[k], self.omegas[k], self.time_step)
         self._set_gap(float(self.times[k]))
-        pressure = np.maximum(interp(coarse.pressure), 0.0)
+        pressure = np.maximum(interpolate_field(src, coarse.pressure, dst), 0.0)
         pressure[[0, -1], :] = 0.0
         pressure[:, [0, -1]] = 0.0
         state = prescribed_state(self.problem, coarse.eccentricity_m, pressure)
-        film = interp(coarse.film)
+        film = interpolate_field(src, coarse.film, dst)
         film.setflags(write=False)
         i, j = dst.nearest_node(self.problem.load)
         return replace(state, film=film, h_min_m=float(film[1:-1, 1:-1].min()), h_central_m=float(film[i, j]))
