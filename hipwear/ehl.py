@@ -53,7 +53,6 @@ _MIN_SPEED_STEP = 1.02  # below this step a failure means the branch ends (fold)
 _MAX_FILM_CHANGE = 0.5  # largest relative film change of one Newton step
 _DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
 _MAX_DENSE_WINDOW = 12000  # about 3.5 GB for the dense block, its Schur complement and LU
-_EXACT_BORDER_GRID = 0  # above this grid the preconditioner drops the window-border couplings
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 1000  # larger Schur complements are factorised in single precision
@@ -461,7 +460,7 @@ class _NewtonSolver:
             dense,
             np.flatnonzero(it.kind == CAVITATED),
             self.interior.size,
-            self.n <= _EXACT_BORDER_GRID,
+            exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
         )
         self._cache = (precond, window.copy(), it.kind.copy())
         self.rebuilds += 1
@@ -548,7 +547,8 @@ class _SchurPreconditioner:
         Number of interior nodes.
     exact_border : bool
         Keep the couplings of the window with its sparse border exactly (one sparse solve per
-        border node), else only the eccentricity columns.
+        border node: the preconditioner is then the exact inverse, as its unit test checks),
+        else only the eccentricity columns (the solver's choice).
     """
 
     def __init__(
