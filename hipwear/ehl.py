@@ -40,7 +40,7 @@ from .params import HipParams, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
 
-__all__ = ["SteadyProblem", "SteadyResult", "interpolate_field", "solve_steady"]
+__all__ = ["SolveMemory", "SteadyProblem", "SteadyResult", "interpolate_field", "solve_steady"]
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +55,10 @@ _DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembl
 _MAX_DENSE_WINDOW = 12000  # about 3.5 GB for the dense block, its Schur complement and LU
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
-_SINGLE_SCHUR_ABOVE = 1000  # larger Schur complements are factorised in single precision
+_SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
+_STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
+MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
+MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 _WINDOW_PRESSURE = 1e-2  # the dense window covers nodes with p above this share of p_max ...
 _WINDOW_MARGIN_DIV = 32  # ... dilated by n // this many nodes (at least 2)
 
@@ -129,6 +132,77 @@ class SteadyResult:
         }
 
 
+class SolveMemory:
+    """What a sequence of related solves may reuse: the same time step of successive gait cycles.
+
+    Each entry, under a key (the step index), holds the factorised preconditioner of the last
+    Newton iteration of that solve and its reference merit (the convergence scale,
+    :meth:`_NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of step k barely
+    changes from one cycle to the next, so the stored factorisation preconditions the next cycle's
+    step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per Newton iteration
+    either way) and its build (about 60 % of a warm step) is saved.  A stale preconditioner only
+    costs GMRES iterations, never accuracy (GMRES runs on the exact Jacobian); one that needed more
+    than ``_STORED_REBUILD`` of them is dropped, and the next build (the next Newton iteration, or
+    the same step of the next cycle) is stored instead.
+
+    The owner clears the memory whenever the geometry changes (the transient driver does at the
+    start of every :meth:`~hipwear.transient.CycleSolver.run`, i.e. after every wear update), so a
+    resumed run repeats an uninterrupted one exactly.
+
+    Parameters
+    ----------
+    budget_mb : float
+        Largest total size of the stored factorisations (MB); entries that would exceed it are not
+        stored (those steps then build their preconditioner every cycle).  Measured per gait
+        cycle of 100 steps (Head 28): 0.12 GB at 65 nodes, 0.97 GB at 129 (about 8 times more per
+        grid doubling: the dense Schur complement grows with the square of the contact's nodes).
+    """
+
+    def __init__(self, budget_mb: float = MEMORY_BUDGET_MB) -> None:
+        if not (math.isfinite(budget_mb) and budget_mb >= 0):
+            raise InvalidParameterError(f"budget_mb = {budget_mb!r} must be a non-negative number of MB")
+        self.budget_bytes = int(budget_mb * 1e6)
+        self._preconditioners: dict[Any, _SchurPreconditioner] = {}
+        self._references: dict[Any, float] = {}
+        self.nbytes = 0
+
+    def __len__(self) -> int:
+        return len(self._preconditioners)
+
+    def clear(self) -> None:
+        """Forget everything (the geometry changed)."""
+        self._preconditioners.clear()
+        self._references.clear()
+        self.nbytes = 0
+
+    def preconditioner(self, key: Any) -> _SchurPreconditioner | None:
+        """Return the stored preconditioner of ``key`` (None if there is none)."""
+        return self._preconditioners.get(key)
+
+    def store_preconditioner(self, key: Any, precond: _SchurPreconditioner) -> None:
+        """Keep ``precond`` under ``key`` (replacing the old one) if the budget allows."""
+        old = self._preconditioners.pop(key, None)
+        if old is not None:
+            self.nbytes -= old.nbytes
+        if self.nbytes + precond.nbytes <= self.budget_bytes:
+            self._preconditioners[key] = precond
+            self.nbytes += precond.nbytes
+
+    def discard(self, key: Any) -> None:
+        """Forget the preconditioner of ``key`` (it no longer preconditions well)."""
+        old = self._preconditioners.pop(key, None)
+        if old is not None:
+            self.nbytes -= old.nbytes
+
+    def reference(self, key: Any) -> float | None:
+        """Return the stored reference merit of ``key`` (None if there is none)."""
+        return self._references.get(key)
+
+    def store_reference(self, key: Any, value: float) -> None:
+        """Keep the reference merit of ``key``."""
+        self._references[key] = value
+
+
 class SteadyProblem:
     """Assembled steady problem: grid, kernel, scales, operator.  Build once, solve many.
 
@@ -153,7 +227,9 @@ class SteadyProblem:
     Notes
     -----
     :meth:`set_operating_point` moves a built problem to the next time step without rebuilding
-    the kernel (the transient driver's use).
+    the kernel (the transient driver's use).  With ``memory`` (a :class:`SolveMemory`) and
+    ``memory_key`` set, a solve reuses and stores its preconditioner and reference merit under
+    that key (the driver sets the step index; None: no reuse).
     """
 
     def __init__(
@@ -194,6 +270,8 @@ class SteadyProblem:
         self.rigid_shape = np.ascontiguousarray(self.grid.r_hat.reshape(3, -1).T)  # (n*n, 3)
         self.load_rows = self.grid.weights.ravel()[None, :] * self.grid.r_hat.reshape(3, -1)  # (3, n*n)
         self.extra_film: FloatArray = np.zeros(self.grid.shape)
+        self.memory: SolveMemory | None = None
+        self.memory_key: Any = None
 
     def set_operating_point(
         self, load: FloatArray, omega: FloatArray, time_step: float | None = None
@@ -258,17 +336,30 @@ class _NewtonSolver:
         self.interior = prob.interior
         self.idx_of = -np.ones(n * n, dtype=np.int64)
         self.idx_of[self.interior] = np.arange(self.interior.size)
-        self._cache: tuple[_SchurPreconditioner, np.ndarray, np.ndarray] | None = None
+        self._cache: tuple[_SchurPreconditioner, np.ndarray | None, np.ndarray | None] | None = None
+        memory, key = prob.memory, prob.memory_key
+        self._memory = memory if memory is not None and key is not None else None
+        self._key = key
+        stored = None if self._memory is None else self._memory.preconditioner(key)
+        if stored is not None:
+            # window and kinds unknown (None): kept while GMRES stays fast (see _preconditioner)
+            self._cache = (stored, None, None)
         self.gmres_iterations = 0
         self.rebuilds = 0
         self.history: list[float] = []
         self._reference: float | None = None
 
     # -- evaluation ---------------------------------------------------------------
-    def evaluate(self, pressure: FloatArray, ecc: FloatArray, sigma: FloatArray) -> _Iterate:
-        """Return the iterate at (P, X): film, Reynolds residual, active sets and merit."""
+    def evaluate(
+        self, pressure: FloatArray, ecc: FloatArray, sigma: FloatArray, film: FloatArray | None = None
+    ) -> _Iterate:
+        """Return the iterate at (P, X): film, Reynolds residual, active sets and merit.
+
+        ``film`` is H(P, X) when the caller has it already (saves one FFT deformation).
+        """
         prob = self.prob
-        film = prob.film(pressure, ecc)
+        if film is None:
+            film = prob.film(pressure, ecc)
         res = prob.operator.residual(pressure, film, prob.film_old)
         self.work += 1
         return self._score(pressure, ecc, film, res, sigma)
@@ -406,6 +497,11 @@ class _NewtonSolver:
         if info < 0:
             raise ConvergenceError(f"GMRES failed (info={info})")
         self.gmres_iterations = count[0]
+        if self._memory is not None and self._cache is not None and self._cache[1] is None:
+            if count[0] > _STORED_REBUILD:
+                # stale (built at another iterate or before the state moved): the next Newton
+                # iteration, or else the same step of the next cycle, builds and stores a fresh one
+                self._memory.discard(self._key)
         dp = np.zeros(n2)
         dp[self.interior] = sol[:m]
         return dp.reshape(self.n, self.n), sol[m:]
@@ -417,15 +513,22 @@ class _NewtonSolver:
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
         so it is kept while the node kinds are unchanged and GMRES converged quickly last time.
+        One stored by the same step of the previous cycle (:class:`SolveMemory`; its window and
+        kinds are not kept) is used while GMRES needs at most ``_STORED_REBUILD`` iterations
+        (:meth:`newton_direction` drops it from the memory otherwise).
         """
         cached = self._cache
-        if (
-            cached is not None
-            and self.gmres_iterations <= _GMRES_REBUILD
-            and np.array_equal(cached[1], window)
-            and np.count_nonzero(cached[2] != it.kind) <= max(1, window.size // _KIND_CHANGES)
-        ):
-            return cached[0]
+        if cached is not None:
+            precond, old_window, old_kind = cached
+            if old_window is None or old_kind is None:
+                if self.gmres_iterations <= _STORED_REBUILD:
+                    return precond
+            elif (
+                self.gmres_iterations <= _GMRES_REBUILD
+                and np.array_equal(old_window, window)
+                and np.count_nonzero(old_kind != it.kind) <= max(1, window.size // _KIND_CHANGES)
+            ):
+                return precond
         prob = self.prob
         if window.size > _MAX_DENSE_WINDOW:
             raise ConvergenceError(
@@ -464,6 +567,8 @@ class _NewtonSolver:
         )
         self._cache = (precond, window.copy(), it.kind.copy())
         self.rebuilds += 1
+        if self._memory is not None:
+            self._memory.store_preconditioner(self._key, precond)
         return precond
 
     def _apply_jacobian(self, d_p_full, d_h, fluid_pos, cav_pos, floor_pos, v, lr) -> FloatArray:
@@ -487,8 +592,13 @@ class _NewtonSolver:
 
         Convergence is measured against this fixed scale, not against each solve's own start, so
         a warm start that begins converged stops at once and the reported reduction is always
-        "from a cold start" (issue 2, acceptance 5).
+        "from a cold start" (issue 2, acceptance 5).  With a :class:`SolveMemory`, the scale
+        computed in the first cycle serves the same step of the later cycles (same load, angular
+        velocity and time step; only the squeeze term's previous film differs, by the
+        cycle-to-cycle change).
         """
+        if self._reference is None and self._memory is not None:
+            self._reference = self._memory.reference(self._key)
         if self._reference is None:
             prob = self.prob
             factor = prob.operator.wedge_factor
@@ -502,6 +612,8 @@ class _NewtonSolver:
                 self._reference = self.evaluate(pressure, ecc, sigma).merit
             finally:
                 prob.operator.wedge_factor = factor
+            if self._memory is not None:
+                self._memory.store_reference(self._key, self._reference)
         return self._reference
 
     def row_residual(self, it: _Iterate) -> FloatArray:
@@ -608,6 +720,15 @@ class _SchurPreconditioner:
             schur = schur.astype(np.float32)
         self.lu_s = sla.lu_factor(schur, check_finite=False, overwrite_a=True)
 
+    @property
+    def nbytes(self) -> int:
+        """Approximate memory held by the factorisations and the stored blocks (bytes)."""
+        total = self.lu_s[0].nbytes + self.lu_s[1].nbytes + self.y.nbytes + self.dense_zc.nbytes
+        total += (self.lu_ff.L.nnz + self.lu_ff.U.nnz) * 12 + 2 * self.lu_ff.perm_c.nbytes
+        for mat in (self.a_fc, self.a_zc, self.a_zf):
+            total += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
+        return int(total + self.f.nbytes + self.z.nbytes + self.c.nbytes)
+
     def solve(self, b: FloatArray) -> FloatArray:
         b = np.asarray(b).ravel()
         xc = b[self.c]
@@ -700,8 +821,9 @@ def _newton(
     n = prob.grid.n
     interior_mask = np.zeros((n, n), dtype=bool)
     interior_mask[1:-1, 1:-1] = True
-    sigma = _row_scaling(prob, pressure, prob.film(pressure, ecc), solver)
-    it = solver.evaluate(pressure, ecc, sigma)
+    film = prob.film(pressure, ecc)
+    sigma = _row_scaling(prob, pressure, film, solver)
+    it = solver.evaluate(pressure, ecc, sigma, film=film)
     merit0 = it.merit
     solver.history = [1.0]
     window = _window(prob, it, interior_mask)
@@ -990,7 +1112,9 @@ def _to_result(
     c = prob.clearance
     pressure = it.pressure * prob.p_scale
     film = it.film * c
-    deformation = prob.deformation(it.pressure) * c
+    # H = 1 - X.r_hat + Dl + extra film (SteadyProblem.film): Dl without another FFT
+    rigid = 1.0 - np.tensordot(it.ecc, prob.grid.r_hat, axes=1)
+    deformation = (it.film - rigid - prob.extra_film) * c
     i, j = prob.grid.nearest_node(prob.load)
     interior = np.zeros(prob.grid.shape, dtype=bool)
     interior[1:-1, 1:-1] = True

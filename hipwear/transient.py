@@ -39,7 +39,16 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult, periodicity_change
-from .ehl import SEQUENCE_ABOVE, SteadyProblem, SteadyResult, interpolate_field, solve_steady
+from .ehl import (
+    MEMORY_BUDGET_MB,
+    MEMORY_GRID_LIMIT,
+    SEQUENCE_ABOVE,
+    SolveMemory,
+    SteadyProblem,
+    SteadyResult,
+    interpolate_field,
+    solve_steady,
+)
 from .errors import ConvergenceError, InvalidParameterError
 from .gait import GaitProfile
 from .grid import CupGrid, FloatArray
@@ -191,6 +200,12 @@ class CycleSolver:
         (m), d_c + d_h(Q(t)^T r_hat) of model.md section 2 (:meth:`hipwear.wear.WearState.depth_on_cup`);
         None: unworn surfaces.  May be replaced between runs (the wear driver does after every
         geometry update).
+    memory_budget_mb : float or None
+        Bound (MB) on the factorised preconditioners kept from one cycle for the same step of the
+        next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes about a third of
+        the time); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
+        0.12 GB at 65, 0.97 GB at 129), off above (about 8 GB at 257).  The memory is cleared at
+        the start of every :meth:`run`.
     """
 
     def __init__(
@@ -208,6 +223,7 @@ class CycleSolver:
         kernel: Any = None,
         callback: StepCallback | None = None,
         gap: GapFunction | None = None,
+        memory_budget_mb: float | None = None,
     ) -> None:
         for name, value, low in (("n_steps", n_steps, MIN_STEPS), ("max_cycles", max_cycles, 2)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
@@ -239,6 +255,10 @@ class CycleSolver:
         self.problem = SteadyProblem(
             self.params, self.loads[0], self.omegas[0], kernel=kernel, time_step=self.time_step
         )
+        if memory_budget_mb is None:
+            memory_budget_mb = MEMORY_BUDGET_MB if self.problem.grid.n <= MEMORY_GRID_LIMIT else 0.0
+        self.memory = SolveMemory(memory_budget_mb)
+        self.problem.memory = self.memory
         self.floor_m = num.floor_thickness_m if num.floor else None
 
     @property
@@ -251,6 +271,7 @@ class CycleSolver:
         prob = self.problem
         prob.set_operating_point(self.loads[0], self.omegas[0], None)
         prob.film_old = None
+        prob.memory_key = None
         self._set_gap(float(self.times[0]))
         try:
             return solve_steady(self.params, problem=prob)
@@ -298,6 +319,9 @@ class CycleSolver:
         """
         t_start = time.perf_counter()
         n = self.n_steps
+        # the geometry (wear gap) may have changed since the last run: nothing stored is reused,
+        # so a resumed wear run repeats an uninterrupted one exactly
+        self.memory.clear()
         if initial is not None and (len(initial) != n or initial[0].grid.n != self.grid.n):
             raise InvalidParameterError(
                 f"initial must hold {n} steps on the {self.grid.n}-node grid, got {len(initial)} steps"
@@ -432,7 +456,7 @@ class CycleSolver:
     def _step(self, k: int, cycle: int, previous: SteadyResult, guess: SteadyResult | None) -> SteadyResult:
         t_new = self.times[k] if k > 0 else self.profile.period
         try:
-            result = self._march(t_new - self.time_step, t_new, previous, guess, 0)
+            result = self._march(t_new - self.time_step, t_new, previous, guess, 0, key=k)
         except ConvergenceError as exc:
             raise ConvergenceError(f"cycle {cycle}, step {k} (t = {self.times[k]:.4g} s): {exc}") from exc
         log.debug(
@@ -448,17 +472,25 @@ class CycleSolver:
         return result
 
     def _march(
-        self, t_old: float, t_new: float, previous: SteadyResult, guess: SteadyResult | None, depth: int
+        self,
+        t_old: float,
+        t_new: float,
+        previous: SteadyResult,
+        guess: SteadyResult | None,
+        depth: int,
+        key: int | None = None,
     ) -> SteadyResult:
         """Advance from ``previous`` at t_old to t_new (s), halving the step where Newton fails.
 
         A failed step is retried as two half steps (the load and kinematics interpolated from the
         profile), at most ``_MAX_HALVINGS`` times; the returned result counts the iterations and
-        seconds of all its sub-steps.
+        seconds of all its sub-steps.  ``key`` (the step index) selects what the step reuses
+        from the previous cycle (:class:`~hipwear.ehl.SolveMemory`); sub-steps reuse nothing.
         """
         load = self.profile.load(t_new)
         omega = self.profile.angular_velocity(t_new, self.kinematics)
         self._set_gap(t_new % self.profile.period)
+        self.problem.memory_key = key
         try:
             return solve_transient_step(self.problem, previous, load, omega, t_new - t_old, initial=guess)
         except ConvergenceError:

@@ -172,6 +172,70 @@ def test_not_periodic_raises_with_the_cycles_computed(cycle: tuple[CycleSolver, 
     assert len(partial.cycles) == 2
 
 
+def test_the_next_cycle_reuses_the_stored_preconditioners(cycle: tuple[CycleSolver, CycleResult]) -> None:
+    """SolveMemory: a cycle repeated from the same warm starts uses, at every step, the
+    factorisation that step stored the cycle before (none is rebuilt), and its films equal those
+    of a cycle that builds all of them afresh, to the Newton tolerance.  (The first cycle after
+    ``run`` may drop and rebuild a few: those stored at an earlier iterate needed more than
+    ``_STORED_REBUILD`` GMRES iterations.)"""
+    solver, result = cycle
+    solver.run(initial=result.steps)
+    solver.advance_cycle(result.steps[-1], result.steps)
+    stored = {k: solver.memory.preconditioner(k) for k in range(STEPS)}
+    assert all(p is not None for p in stored.values())
+    assert 0 < solver.memory.nbytes <= solver.memory.budget_bytes
+    assert solver.memory.nbytes == sum(p.nbytes for p in stored.values())  # type: ignore[union-attr]
+    reused = solver.advance_cycle(result.steps[-1], result.steps)
+    assert all(solver.memory.preconditioner(k) is stored[k] for k in range(STEPS)), "nothing rebuilt"
+    solver.memory.clear()
+    assert len(solver.memory) == 0 and solver.memory.nbytes == 0
+    fresh = solver.advance_cycle(result.steps[-1], result.steps)
+    assert all(solver.memory.preconditioner(k) is not stored[k] for k in range(STEPS))
+    np.testing.assert_allclose([s.h_central_m for s in reused], [s.h_central_m for s in fresh], rtol=1e-5)
+    np.testing.assert_allclose([s.p_max_pa for s in reused], [s.p_max_pa for s in fresh], rtol=1e-5)
+
+
+def test_run_starts_with_an_empty_memory_and_the_budget_bounds_it(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """Every run() starts from nothing stored (the wear gap may have changed: a resumed run must
+    repeat an uninterrupted one); a zero budget keeps nothing; a small one keeps only what fits."""
+    built, result = cycle
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel)
+    solver.advance_cycle(result.steps[-1], result.steps)
+    before = [solver.memory.preconditioner(k) for k in range(STEPS)]
+    assert all(p is not None for p in before), "a cycle from nothing stored stores every step"
+    solver.run(initial=result.steps)
+    after = [p for k in range(STEPS) if (p := solver.memory.preconditioner(k)) is not None]
+    assert after and not any(a is b for a in after for b in before), "run() began with nothing stored"
+    sizes = [p.nbytes for p in after]
+    for budget_mb, expected in ((0.0, 0), (1.5 * max(sizes) / 1e6, 1)):
+        small = CycleSolver(
+            _params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel, memory_budget_mb=budget_mb
+        )
+        small.advance_cycle(result.steps[-1], result.steps)
+        assert 0 <= small.memory.nbytes <= small.memory.budget_bytes
+        assert expected <= len(small.memory) <= (0 if budget_mb == 0 else 2)
+    with pytest.raises(InvalidParameterError, match="budget_mb"):
+        CycleSolver(_params(), load_profile("prosim"), STEPS, memory_budget_mb=-1.0)
+
+
+def test_the_default_memory_is_off_above_the_grid_limit(
+    cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """1536 MB up to MEMORY_GRID_LIMIT (129) nodes, nothing above unless a budget is given."""
+    import hipwear.transient as transient
+    from hipwear.ehl import MEMORY_BUDGET_MB, MEMORY_GRID_LIMIT
+
+    assert MEMORY_GRID_LIMIT == 129
+    kernel = cycle[0].problem.kernel
+    assert cycle[0].memory.budget_bytes == int(MEMORY_BUDGET_MB * 1e6)
+    monkeypatch.setattr(transient, "MEMORY_GRID_LIMIT", GRID - 1)
+    assert CycleSolver(_params(), load_profile("prosim"), STEPS, kernel=kernel).memory.budget_bytes == 0
+    asked = CycleSolver(_params(), load_profile("prosim"), STEPS, kernel=kernel, memory_budget_mb=10.0)
+    assert asked.memory.budget_bytes == 10_000_000
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
