@@ -60,10 +60,17 @@ def test_cycle_mean_central_film_within_the_band_of_model_md_10_1(preset: str) -
 
 
 def test_head36_has_the_thicker_central_film_at_every_stance_step() -> None:
+    """h_c larger at every stance step; h_min never smaller, except where both sit on the 20 nm
+    floor: there both equal h_0 to the Newton tolerance, which holds a floor node's film to
+    about 1e-4 nm (measured: 19.99992 nm for Head 36 against 19.999996 nm for Head 28 at t = 0.14 s),
+    so "on the floor" is |h - h_0| < 1e-3 nm."""
     small, large = _cycle("head28").last, _cycle("head36").last
     stance = small.t <= 0.6 + 1e-12
     assert np.all(large.h_central_m[stance] > small.h_central_m[stance])
-    assert np.all(large.h_min_m[stance] >= small.h_min_m[stance] * (1 - 1e-6))
+    floor = get_preset("head28").numerics.floor_thickness_m
+    h36, h28 = large.h_min_m[stance], small.h_min_m[stance]
+    both_on_floor = (np.abs(h36 - floor) < 1e-12) & (np.abs(h28 - floor) < 1e-12)
+    assert np.all((h36 >= h28) | both_on_floor)
     assert large.p_max_pa.max() < small.p_max_pa.max()
 
 
