@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -448,11 +449,15 @@ class _NewtonSolver:
         blocks_r.append(np.repeat(np.arange(m, m + 3), m))
         blocks_c.append(np.tile(np.arange(m), 3))
         blocks_v.append(lr.ravel())
-        jac = sp.csr_matrix(
-            (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
-            shape=(m + 3, m + 3),
-        )
-        precond = self._preconditioner(jac, it, d_h, fluid_pos, window)
+
+        def local_jacobian() -> sp.csr_matrix:
+            # assembled only when the preconditioner is (re)built: GMRES applies the triplets
+            return sp.csr_matrix(
+                (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
+                shape=(m + 3, m + 3),
+            )
+
+        precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
         # row scaling of the merit (see the docstring)
         scale = np.ones(m + 3)
         scale[:m] = 1.0 / self.pressure_scale
@@ -507,9 +512,17 @@ class _NewtonSolver:
         return dp.reshape(self.n, self.n), sol[m:]
 
     def _preconditioner(
-        self, jac: sp.csr_matrix, it: _Iterate, d_h: sp.csr_matrix, fluid_pos: np.ndarray, window: np.ndarray
+        self,
+        local_jacobian: Callable[[], sp.csr_matrix],
+        it: _Iterate,
+        d_h: sp.csr_matrix,
+        fluid_pos: np.ndarray,
+        window: np.ndarray,
     ) -> _SchurPreconditioner:
         """Return the Schur preconditioner, rebuilt only when the active set or window moved.
+
+        ``local_jacobian()`` assembles the local (sparse) part of the Jacobian, reduced numbering;
+        called only for a rebuild.
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
         so it is kept while the node kinds are unchanged and GMRES converged quickly last time.
@@ -557,7 +570,7 @@ class _NewtonSolver:
             blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
             dense[wfl] = blk
         precond = _SchurPreconditioner(
-            jac,
+            local_jacobian(),
             win_red,
             cav,
             dense,
