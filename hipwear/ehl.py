@@ -182,9 +182,7 @@ class SolveMemory:
 
     def store_preconditioner(self, key: Any, precond: _SchurPreconditioner) -> None:
         """Keep ``precond`` under ``key`` (replacing the old one) if the budget allows."""
-        old = self._preconditioners.pop(key, None)
-        if old is not None:
-            self.nbytes -= old.nbytes
+        self.discard(key)
         if self.nbytes + precond.nbytes <= self.budget_bytes:
             self._preconditioners[key] = precond
             self.nbytes += precond.nbytes

@@ -202,8 +202,8 @@ class CycleSolver:
         geometry update).
     memory_budget_mb : float or None
         Bound (MB) on the factorised preconditioners kept from one cycle for the same step of the
-        next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes about a third of
-        the time); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
+        next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes 50-75 % of the
+        time, measured); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
         0.12 GB at 65, 0.97 GB at 129), off above (about 8 GB at 257).  The memory is cleared at
         the start of every :meth:`run`.
     """
