@@ -302,10 +302,13 @@ class SteadyProblem:
         """Return the dimensionless deformation Dl of a dimensionless pressure field."""
         return np.asarray(self.kernel.deformation(pressure)) * self.d_scale
 
+    def rigid_film(self, ecc: FloatArray) -> FloatArray:
+        """Return the rigid gap 1 - X.r_hat of the eccentric spheres (dimensionless), model.md section 2."""
+        return 1.0 - np.tensordot(ecc, self.grid.r_hat, axes=1)
+
     def film(self, pressure: FloatArray, ecc: FloatArray) -> FloatArray:
         """Return H = 1 - X.r_hat + Dl (+ wear/extra film), model.md section 2."""
-        rigid = 1.0 - np.tensordot(ecc, self.grid.r_hat, axes=1)
-        return rigid + self.deformation(pressure) + self.extra_film
+        return self.rigid_film(ecc) + self.deformation(pressure) + self.extra_film
 
     def load_of(self, pressure: FloatArray) -> FloatArray:
         """Return the dimensionless fluid force W_p = sum P w r_hat (model.md Eq. L1)."""
@@ -1123,9 +1126,8 @@ def _to_result(
     c = prob.clearance
     pressure = it.pressure * prob.p_scale
     film = it.film * c
-    # H = 1 - X.r_hat + Dl + extra film (SteadyProblem.film): Dl without another FFT
-    rigid = 1.0 - np.tensordot(it.ecc, prob.grid.r_hat, axes=1)
-    deformation = (it.film - rigid - prob.extra_film) * c
+    # H = rigid + Dl + extra film (SteadyProblem.film): Dl without another FFT
+    deformation = (it.film - prob.rigid_film(it.ecc) - prob.extra_film) * c
     i, j = prob.grid.nearest_node(prob.load)
     interior = np.zeros(prob.grid.shape, dtype=bool)
     interior[1:-1, 1:-1] = True
