@@ -41,7 +41,14 @@ from .params import HipParams, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
 
-__all__ = ["SolveMemory", "SteadyProblem", "SteadyResult", "interpolate_field", "solve_steady"]
+__all__ = [
+    "SolveMemory",
+    "SteadyProblem",
+    "SteadyResult",
+    "admissible_pressure",
+    "interpolate_field",
+    "solve_steady",
+]
 
 log = logging.getLogger(__name__)
 
@@ -1091,17 +1098,20 @@ def interpolate_field(src: CupGrid, values: Any, dst: CupGrid) -> FloatArray:
     return np.asarray(interp(np.stack([th, ph], axis=-1)))
 
 
+def admissible_pressure(pressure: Any) -> FloatArray:
+    """Return a copy of ``pressure`` with p = 0 on the domain edges and p >= 0 (model.md 3.2)."""
+    out = np.maximum(np.asarray(pressure, dtype=float), 0.0)
+    out[[0, -1], :] = 0.0
+    out[:, [0, -1]] = 0.0
+    return out
+
+
 def _prolong(initial: SteadyResult, prob: SteadyProblem) -> tuple[FloatArray, FloatArray]:
     """Interpolate a solution (any grid of the same domain) to ``prob``'s grid, dimensionless."""
     src = initial.grid
     dst = prob.grid
-    if src.n == dst.n:
-        pressure = np.array(initial.pressure) / prob.p_scale
-    else:
-        pressure = interpolate_field(src, initial.pressure, dst) / prob.p_scale
-    pressure[[0, -1], :] = 0.0
-    pressure[:, [0, -1]] = 0.0
-    pressure = np.maximum(pressure, 0.0)
+    values = initial.pressure if src.n == dst.n else interpolate_field(src, initial.pressure, dst)
+    pressure = admissible_pressure(values) / prob.p_scale
     ecc = np.asarray(initial.eccentricity_m, dtype=float) / prob.clearance
     if src.n != dst.n:
         # nm films on um deformations: the interpolated pressure deforms the fine grid slightly

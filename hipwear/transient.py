@@ -46,6 +46,7 @@ from .ehl import (
     SolveMemory,
     SteadyProblem,
     SteadyResult,
+    admissible_pressure,
     interpolate_field,
     solve_steady,
 )
@@ -407,9 +408,7 @@ class CycleSolver:
         src, dst = coarse.grid, self.grid
         self.problem.set_operating_point(self.loads[k], self.omegas[k], self.time_step)
         self._set_gap(float(self.times[k]))
-        pressure = np.maximum(interpolate_field(src, coarse.pressure, dst), 0.0)
-        pressure[[0, -1], :] = 0.0
-        pressure[:, [0, -1]] = 0.0
+        pressure = admissible_pressure(interpolate_field(src, coarse.pressure, dst))
         state = prescribed_state(self.problem, coarse.eccentricity_m, pressure)
         film = interpolate_field(src, coarse.film, dst)
         film.setflags(write=False)
