@@ -60,7 +60,7 @@ _SPEED_STEP = 3.0  # continuation step in eta*omega, refined on failure
 _MIN_SPEED_STEP = 1.02  # below this step a failure means the branch ends (fold)
 _MAX_FILM_CHANGE = 0.5  # largest relative film change of one Newton step
 _DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
-_MAX_DENSE_WINDOW = 12000  # about 3.5 GB for the dense block, its Schur complement and LU
+_DENSE_WINDOW_MAX = 3000  # larger windows use the semi-system preconditioner (no dense block)
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
@@ -355,6 +355,7 @@ class _NewtonSolver:
             self._cache = (stored, None, None)
         self.gmres_iterations = 0
         self.rebuilds = 0
+        self.stale_aborts = 0
         self.history: list[float] = []
         self._reference: float | None = None
 
@@ -465,7 +466,9 @@ class _NewtonSolver:
                 shape=(m + 3, m + 3),
             )
 
+        rebuilds = self.rebuilds
         precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+        kept = self.rebuilds == rebuilds
         # row scaling of the merit (see the docstring)
         scale = np.ones(m + 3)
         scale[:m] = 1.0 / self.pressure_scale
@@ -489,26 +492,41 @@ class _NewtonSolver:
             return precond.solve(b / scale)
 
         op = spl.LinearOperator((m + 3, m + 3), matvec=matvec, dtype=float)
-        x0 = apply_precond(rhs)
         count = [0]
 
         def _count(_: Any) -> None:
             count[0] += 1
 
-        sol, info = spl.gmres(
-            op,
-            rhs,
-            x0=x0,
-            M=spl.LinearOperator((m + 3, m + 3), matvec=apply_precond),
-            rtol=rtol,
-            atol=0.0,
-            restart=40,
-            maxiter=4,
-            callback=_count,
-            callback_type="pr_norm",
-        )
-        if info < 0:
-            raise ConvergenceError(f"GMRES failed (info={info})")
+        def run_gmres(restart: int, maxiter: int) -> tuple[FloatArray, int]:
+            sol, info = spl.gmres(
+                op,
+                rhs,
+                x0=apply_precond(rhs),
+                M=spl.LinearOperator((m + 3, m + 3), matvec=apply_precond),
+                rtol=rtol,
+                atol=0.0,
+                restart=restart,
+                maxiter=maxiter,
+                callback=_count,
+                callback_type="pr_norm",
+            )
+            if info < 0:
+                raise ConvergenceError(f"GMRES failed (info={info})")
+            return sol, info
+
+        if kept:
+            # a kept (stale) preconditioner gets a short budget; past it, a fresh one is cheaper
+            # than the long GMRES a stale one can need (measured at 257 nodes: 133-160 iterations)
+            sol, info = run_gmres(_GMRES_REBUILD // 3, 3)  # restarts check the true residual
+            if info > 0:
+                self.stale_aborts += 1
+                self._cache = None
+                if self._memory is not None:
+                    self._memory.discard(self._key)
+                precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+                sol, info = run_gmres(40, 4)
+        else:
+            sol, info = run_gmres(40, 4)
         self.gmres_iterations = count[0]
         if self._memory is not None and self._cache is not None and self._cache[1] is None:
             if count[0] > _STORED_REBUILD:
@@ -550,13 +568,59 @@ class _NewtonSolver:
                 and np.count_nonzero(old_kind != it.kind) <= max(1, window.size // _KIND_CHANGES)
             ):
                 return precond
+        if window.size > _DENSE_WINDOW_MAX:
+            precond = self._semi_system_preconditioner(local_jacobian, it, d_h, fluid_pos)
+        else:
+            precond = self._dense_window_preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+        self._cache = (precond, window.copy(), it.kind.copy())
+        self.rebuilds += 1
+        if self._memory is not None:
+            self._memory.store_preconditioner(self._key, precond)
+        return precond
+
+    def _semi_system_preconditioner(
+        self,
+        local_jacobian: Callable[[], sp.csr_matrix],
+        it: _Iterate,
+        d_h: sp.csr_matrix,
+        fluid_pos: np.ndarray,
+    ) -> _SchurPreconditioner:
+        """Return the exact solve of the local Jacobian plus the elastic self-term (semi-system).
+
+        The film change at a node per unit pressure there, D00, goes into every dr/dH entry:
+        dr_i/dP_j += D00 dr_i/dH_j (the semi-system of Hu & Zhu 2000, model.md 11 item 1, in a
+        sparse LU over all nodes instead of line relaxation).  The elastic coupling between
+        different nodes is left to GMRES; no dense block, so the cost grows with the node count,
+        not with the contact area squared.
+        """
         prob = self.prob
-        if window.size > _MAX_DENSE_WINDOW:
-            raise ConvergenceError(
-                f"the contact spans {window.size} nodes on the {self.n}-node grid; its dense elastic "
-                f"preconditioner block would need {window.size**2 * 8 * 3 / 1e9:.0f} GB: use a grid of "
-                "at most 257 nodes until the multigrid solver lands"
-            )
+        dh = d_h.tocoo()
+        cols = self.idx_of[dh.col]
+        keep = cols >= 0  # boundary columns carry P = 0
+        size = self.interior.size + 3
+        self_term = sp.csr_matrix(
+            (prob.d00 * dh.data[keep], (fluid_pos[dh.row[keep]], cols[keep])), shape=(size, size)
+        )
+        return _SchurPreconditioner(
+            (local_jacobian() + self_term).tocsr(),
+            np.zeros(0, dtype=np.int64),
+            np.zeros(0, dtype=bool),
+            np.zeros((0, 0)),
+            np.flatnonzero(it.kind == CAVITATED),
+            self.interior.size,
+            exact_border=False,
+        )
+
+    def _dense_window_preconditioner(
+        self,
+        local_jacobian: Callable[[], sp.csr_matrix],
+        it: _Iterate,
+        d_h: sp.csr_matrix,
+        fluid_pos: np.ndarray,
+        window: np.ndarray,
+    ) -> _SchurPreconditioner:
+        """Return the exact solve of the local Jacobian plus the dense elastic block of the window."""
+        prob = self.prob
         win_red = self.idx_of[window]
         win_kind = it.kind[win_red]
         cav = win_kind == CAVITATED
@@ -577,7 +641,7 @@ class _NewtonSolver:
             blk = self._dense_elastic(window[~cav][wfl], window)
             blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
             dense[wfl] = blk
-        precond = _SchurPreconditioner(
+        return _SchurPreconditioner(
             local_jacobian(),
             win_red,
             cav,
@@ -586,11 +650,6 @@ class _NewtonSolver:
             self.interior.size,
             exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
         )
-        self._cache = (precond, window.copy(), it.kind.copy())
-        self.rebuilds += 1
-        if self._memory is not None:
-            self._memory.store_preconditioner(self._key, precond)
-        return precond
 
     def _apply_jacobian(self, d_p_full, d_h, fluid_pos, cav_pos, floor_pos, v, lr) -> FloatArray:
         prob = self.prob
@@ -955,7 +1014,6 @@ def solve_steady(
             omega = np.array([point.omega, 0.0, 0.0])
         problem = SteadyProblem(params, np.asarray(load, float), np.asarray(omega, float), kernel=kernel)
     prob = problem
-    _check_contact_size(prob)
     t0 = time.perf_counter()
     solver = _NewtonSolver(prob)
     if initial is not None:
@@ -1003,21 +1061,6 @@ def solve_steady(
             result,
         )
     return result
-
-
-def _check_contact_size(prob: SteadyProblem) -> None:
-    """Refuse at once a grid whose Hertzian contact alone exceeds the dense-window limit.
-
-    The preconditioner's window is the pressurised contact plus a margin, so it is always larger
-    than the Hertz contact area counted in nodes; this check never refuses a solvable case.
-    """
-    nodes = math.pi * (_hertz(prob)["half_angle_rad"] / prob.grid.dtheta) ** 2
-    if nodes > _MAX_DENSE_WINDOW:
-        raise ConvergenceError(
-            f"the contact spans about {nodes:.0f} nodes on the {prob.grid.n}-node grid (Hertz estimate); "
-            f"the dense elastic preconditioner is limited to {_MAX_DENSE_WINDOW} nodes: use a grid of at "
-            "most 257 nodes until the multigrid solver lands"
-        )
 
 
 def _newton_options(prob: SteadyProblem, solver: _NewtonSolver) -> dict[str, Any]:

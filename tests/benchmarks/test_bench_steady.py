@@ -3,13 +3,10 @@
 Run with ``pytest tests/benchmarks --benchmark-only``.  Kernels are prebuilt and numba is warm
 (a 33-node solve runs first), so the figures are solve time only, as ``hipwear steady`` reports.
 Head 28, 3000 N, 2 rad/s, layered kernel, 45 deg inclination, floor on (the CLI defaults).
-The 513-node case is skipped unless ``HIPWEAR_BENCH_513=1``: today the solver refuses it (the
-contact exceeds the dense-preconditioner limit), so it is there for the multigrid solver to come.
+Grids above 129 nodes use the semi-system preconditioner (no dense contact block), 513 included.
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 import pytest
@@ -33,8 +30,6 @@ def _warm_numba() -> None:
 @pytest.mark.parametrize("grid", [129, 257, 513])
 def test_bench_steady_cold_start(benchmark: pytest.FixtureRequest, grid: int) -> None:
     """Cold-start steady solve (grid sequencing from coarser grids included)."""
-    if grid == 513 and os.environ.get("HIPWEAR_BENCH_513") != "1":
-        pytest.skip("513 nodes are refused by the current solver; HIPWEAR_BENCH_513=1 runs it anyway")
     problem = _problem(grid)
 
     def run() -> object:

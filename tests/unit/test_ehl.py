@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hipwear.ehl import SteadyProblem, SteadyResult, solve_steady
-from hipwear.errors import ConvergenceError, FilmCollapseError, InvalidParameterError
+from hipwear.errors import FilmCollapseError, InvalidParameterError
 from hipwear.params import OperatingPoint
 from hipwear.presets import get_preset
 
@@ -163,14 +163,26 @@ def test_json_record_has_the_contract_keys() -> None:
     assert len(record["eccentricity_um"]) == 3 and record["grid"] == 33 and record["seconds"] > 0
 
 
-def test_a_contact_too_large_for_the_dense_preconditioner_is_refused_at_once() -> None:
-    """513 nodes at 3 kN (Head 28): the Hertz contact alone exceeds the dense-window limit.
+@pytest.mark.parametrize("kernel", ["halfspace", "layered"])
+def test_semi_system_preconditioner_reaches_the_dense_window_solution(
+    monkeypatch: pytest.MonkeyPatch, kernel: str
+) -> None:
+    """The two Newton preconditioners (dense window, semi-system) change the path, not the answer.
 
-    The solver says so before any work instead of exhausting memory (a 513-node attempt reached
-    22 GB); the limit goes when the multigrid solver lands.
+    Grids above 129 nodes use the semi-system (no dense block); forcing it at 65 nodes must give
+    the dense-window solution to the solver tolerance.
     """
+    import hipwear.ehl as ehl
+
     params = get_preset("head28")
-    params.numerics.grid = 513
-    params.numerics.kernel = "halfspace"
-    with pytest.raises(ConvergenceError, match="contact spans about"):
-        solve_steady(params, OperatingPoint(load=3000.0, omega=2.0))
+    params.numerics.grid = 65
+    params.numerics.kernel = kernel
+    point = OperatingPoint(load=3000.0, omega=2.0)
+    dense = solve_steady(params, point)
+    monkeypatch.setattr(ehl, "_DENSE_WINDOW_MAX", 0)
+    semi = solve_steady(params, point)
+    assert dense.converged and semi.converged
+    assert semi.residual_reduction < 1e-6 and semi.load_error < 1e-4
+    assert semi.h_central_m == pytest.approx(dense.h_central_m, rel=1e-5)
+    assert semi.p_max_pa == pytest.approx(dense.p_max_pa, rel=1e-5)
+    np.testing.assert_allclose(semi.eccentricity_m, dense.eccentricity_m, rtol=1e-6, atol=1e-12)

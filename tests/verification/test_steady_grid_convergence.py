@@ -1,4 +1,4 @@
-"""Grid convergence of the steady solution, 129 -> 257 nodes (issue 2, acceptance 4).
+"""Grid convergence of the steady solution, 129 -> 257 -> 513 nodes (issue 2, acceptance 4).
 
 Head 28 and Head 36, 3000 N, 2 rad/s, half-space kernel, beta = 0, no floor, first-order wedge
 (the reference discretisation).  The issue asks for h_central and p_max to change by < 2 %.
@@ -52,3 +52,14 @@ def test_central_film_changes_less_than_two_percent(preset: str) -> None:
     coarse = solve_case(preset, 3000.0, 2.0, 129, "halfspace", False)
     fine = solve_case(preset, 3000.0, 2.0, 257, "halfspace", False)
     assert fine.h_central_m == pytest.approx(coarse.h_central_m, rel=0.02)
+
+
+@pytest.mark.slow
+def test_513_nodes_converge_and_refine_p_max_and_the_side_lobe_film() -> None:
+    """513 nodes (Head 28): a cold start converges; p_max stays within 2 % of 257 nodes, and the
+    side-lobe h_min changes less from 257 to 513 than from 129 to 257 (measured 2026-12-15:
+    5.02 / 14.28 / 15.24 nm, an observed order of 3.3; h_c 30.77 / 29.96 / 28.95 nm, README)."""
+    h129, h257, h513 = (solve_case("head28", 3000.0, 2.0, n, "halfspace", False) for n in (129, 257, 513))
+    assert h513.converged and h513.residual_reduction <= 1e-6 and h513.load_error < 1e-4
+    assert h513.p_max_pa == pytest.approx(h257.p_max_pa, rel=0.02)
+    assert abs(h513.h_min_m - h257.h_min_m) < abs(h257.h_min_m - h129.h_min_m)
