@@ -334,6 +334,21 @@ class _Iterate:
     merit: float
 
 
+@dataclass
+class _Linearisation:
+    """The Jacobian of one iterate (reduced numbering, see :meth:`_NewtonSolver.linearise`)."""
+
+    local_jacobian: Callable[[], sp.csr_matrix]
+    d_h: sp.csr_matrix
+    fluid_pos: np.ndarray
+    cav_pos: np.ndarray
+    floor_pos: np.ndarray
+    rows_red: np.ndarray
+    cols_red: np.ndarray
+    vals: FloatArray
+    load_rows: FloatArray
+
+
 class _NewtonSolver:
     """Damped semismooth Newton with a Schur-preconditioned GMRES inner solve."""
 
@@ -411,20 +426,15 @@ class _NewtonSolver:
         )
         return out
 
-    def newton_direction(
-        self, it: _Iterate, window: np.ndarray, rtol: float, sigma: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Solve J [dP; dX] = -Phi-system for the Newton direction; returns (dP full grid, dX).
+    def linearise(self, it: _Iterate) -> _Linearisation:
+        """Return the Jacobian of the semismooth system at ``it`` in reduced numbering.
 
-        GMRES runs on the rows scaled as the merit scales them (``sigma`` on the Reynolds rows,
-        1/D00 on the floor rows, 1/pressure_scale on all node rows), so its relative tolerance
-        bounds the linearised merit: the inexact direction is then a descent direction of the
-        merit the line search tests.  Unscaled, the far-field rows (large h^3, small sigma)
-        dominate the GMRES norm and a direction accurate to ``rtol`` there can raise the merit
-        in the contact (observed as a stalled line search at 129 nodes).
+        Columns: the interior nodes (0..m-1), then X (m..m+2); rows alike (node rows by kind:
+        Reynolds, P or H - H0; then the three load rows).  The local part is kept as triplets
+        (assembled only when a preconditioner is built); the elastic part is d_h times the FFT
+        deformation.
         """
         prob = self.prob
-        n2 = self.n * self.n
         m = self.interior.size
         kind = it.kind
         fluid_rows = self.interior[kind == FLUID]
@@ -465,6 +475,30 @@ class _NewtonSolver:
                 (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
                 shape=(m + 3, m + 3),
             )
+
+        return _Linearisation(
+            local_jacobian, d_h, fluid_pos, cav_pos, floor_pos, rows_red, cols_red, vals, lr
+        )
+
+    def newton_direction(
+        self, it: _Iterate, window: np.ndarray, rtol: float, sigma: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Solve J [dP; dX] = -Phi-system for the Newton direction; returns (dP full grid, dX).
+
+        GMRES runs on the rows scaled as the merit scales them (``sigma`` on the Reynolds rows,
+        1/D00 on the floor rows, 1/pressure_scale on all node rows), so its relative tolerance
+        bounds the linearised merit: the inexact direction is then a descent direction of the
+        merit the line search tests.  Unscaled, the far-field rows (large h^3, small sigma)
+        dominate the GMRES norm and a direction accurate to ``rtol`` there can raise the merit
+        in the contact (observed as a stalled line search at 129 nodes).
+        """
+        prob = self.prob
+        n2 = self.n * self.n
+        m = self.interior.size
+        lin = self.linearise(it)
+        local_jacobian, d_h = lin.local_jacobian, lin.d_h
+        fluid_pos, cav_pos, floor_pos = lin.fluid_pos, lin.cav_pos, lin.floor_pos
+        rows_red, cols_red, vals, lr = lin.rows_red, lin.cols_red, lin.vals, lin.load_rows
 
         rebuilds = self.rebuilds
         precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
