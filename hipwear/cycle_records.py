@@ -15,7 +15,7 @@ import numpy as np
 from .ehl import SteadyResult
 from .grid import CupGrid, FloatArray
 
-__all__ = ["CycleRecord", "CycleResult", "periodicity_change"]
+__all__ = ["CycleRecord", "CycleResult", "periodicity_change", "state_defect"]
 
 _FLOOR_BAND = 1e-3  # h_min within 0.1 % of h_0 counts as "on the floor"
 
@@ -50,6 +50,10 @@ class CycleRecord:
     change : float
         Largest relative step-wise change against the previous cycle under the periodicity rule
         (module docstring); NaN for the first cycle.
+    state_defect : float
+        Largest relative film change between the state the cycle started from (the film before
+        its step 0, H^{n-1} of that step) and its last step (:func:`state_defect`); NaN when the
+        cycle started from a steady solution instead.
     """
 
     index: int
@@ -68,6 +72,7 @@ class CycleRecord:
     section_pressure_pa: FloatArray = field(repr=False)
     section_film_m: FloatArray = field(repr=False)
     change: float = math.nan
+    state_defect: float = math.nan
 
     @classmethod
     def from_steps(cls, index: int, t: FloatArray, steps: list[SteadyResult]) -> CycleRecord:
@@ -130,6 +135,19 @@ def periodicity_change(previous: CycleRecord, current: CycleRecord, floor_m: flo
     return float(rel_min.max())
 
 
+def state_defect(start: SteadyResult, end: SteadyResult) -> float:
+    """Return max |H_end - H_start| / H_start over the interior nodes (films of one grid).
+
+    ``start`` is the state a cycle started from (the step before its step 0) and ``end`` its
+    last step, the state the next cycle would start from.  The backward-Euler march carries
+    nothing else from one step to the next, so a small defect means the cycle reproduces its
+    own start: the next cycle would repeat it (to the defect's effect on the films).
+    """
+    h0 = start.film[1:-1, 1:-1]
+    h1 = end.film[1:-1, 1:-1]
+    return float(np.max(np.abs(h1 - h0) / np.abs(h0)))
+
+
 @dataclass(frozen=True)
 class CycleResult:
     """Outcome of :meth:`CycleSolver.run`: every computed cycle, the last one periodic.
@@ -183,6 +201,7 @@ class CycleResult:
             "cycles_to_periodic": self.cycles_to_periodic,
             "periodic": self.periodic,
             "periodicity_change": [c.change for c in self.cycles],
+            "state_defect": [c.state_defect for c in self.cycles],
             "mean_h_central_nm": last.mean_h_central_m() * 1e9,
             "mean_h_central_stance_nm": last.mean_h_central_m(0.6) * 1e9,
             "max_p_MPa": float(last.p_max_pa.max()) * 1e-6,

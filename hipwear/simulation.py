@@ -7,7 +7,8 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    update's periodic cycle, whose record is also the reference of the first periodicity test, so
    one cycle suffices when the update changed little; cycles are added until h_min(t)
    (:mod:`hipwear.transient`) *and* the cup wear per cycle change by less than
-   ``periodic_tolerance`` between consecutive cycles.  The films of that cycle are the start
+   ``periodic_tolerance`` between consecutive cycles, or until a cycle ends within that
+   tolerance of the film it started from (it then repeats itself, :mod:`hipwear.transient`).  The films of that cycle are the start
    (H^{n-1}) of the new one: the head follows the slowly growing wear, so the film changes
    little.  (Measured on 33 nodes: the first cycle after an early update still differs from
    the second by ~10 % step-wise, the second from the third by < 0.1 %, so early updates take
@@ -318,7 +319,8 @@ class Simulation:
             volumes = self._run_volumes
             before = volumes[-2] if len(volumes) >= 2 else ref_volume
             change = math.inf if not before else abs(volumes[-1] - before) / abs(before)
-            if change < tol:
+            # a cycle that reproduces its own start state is periodic: the next one repeats it
+            if change < tol or result.last.state_defect < tol:
                 break
             if solved >= limit:
                 raise SimulationError(

@@ -24,7 +24,15 @@ Periodicity: cycle k is periodic when, at every step, h_min changes by less than
 ``periodic_tolerance`` (1 %) from cycle k-1.  Where h_min sits on the boundary-film floor in both
 cycles (the usual case: the outlet side lobes touch the 20 nm floor at every step, model.md 11
 item 2) h_min carries no information, so there the central film h_c must also change by less
-than the tolerance.
+than the tolerance.  A cycle is also periodic when it reproduces its own start: the film of
+its last step differs from the film it started from (the step before its step 0) by less than
+the tolerance at every node (:func:`~hipwear.cycle_records.state_defect`).  The march carries
+only that film from step to step, so the next cycle would then repeat this one.  This saves
+the cycle after a start-up transient: after a wear update the first cycle starts from the old
+geometry's film and its first ~20 steps differ from the second cycle's by up to 6 % in h_c,
+so the step-wise test needs a third cycle, while the second cycle ends within 0.2-0.4 % of
+where it started (Head 28, 65 nodes: the third cycle then changed the wear per cycle by
+0.03-0.08 %).
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from .cycle_records import CycleRecord, CycleResult, periodicity_change
+from .cycle_records import CycleRecord, CycleResult, periodicity_change, state_defect
 from .ehl import (
     MEMORY_BUDGET_MB,
     MEMORY_GRID_LIMIT,
@@ -343,6 +351,8 @@ class CycleSolver:
         records: list[CycleRecord] = []
         steps: list[SteadyResult] = []
         for cycle in range(self.max_cycles):
+            # the state this cycle starts from (none for a cold cycle whose step 0 is steady)
+            start = None if cycle == 0 and first is not None else previous
             try:
                 steps = self.advance_cycle(previous, guesses, cycle, first if cycle == 0 else None)
             except ConvergenceError as exc:
@@ -353,11 +363,13 @@ class CycleSolver:
             before = records[-1] if records else reference
             if before is not None:
                 record = replace(record, change=periodicity_change(before, record, self.floor_m))
+            if start is not None and start.grid.n == self.grid.n:
+                record = replace(record, state_defect=state_defect(start, steps[-1]))
             records.append(record)
             guesses = steps
             log.info(
                 "cycle %d: h_min %.2f-%.2f nm, h_c %.2f-%.2f nm (mean %.2f), p_max %.2f MPa, "
-                "change %.3g, %.2f s",
+                "change %.3g, state defect %.3g, %.2f s",
                 cycle,
                 record.h_min_m.min() * 1e9,
                 record.h_min_m.max() * 1e9,
@@ -366,9 +378,10 @@ class CycleSolver:
                 record.mean_h_central_m() * 1e9,
                 record.p_max_pa.max() * 1e-6,
                 record.change,
+                record.state_defect,
                 record.seconds,
             )
-            if record.change < self.periodic_tolerance:
+            if record.change < self.periodic_tolerance or record.state_defect < self.periodic_tolerance:
                 return self._result(records, steps, True, t_start)
         partial = self._result(records, steps, False, t_start)
         raise ConvergenceError(

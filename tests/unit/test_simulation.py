@@ -146,7 +146,8 @@ def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Pa
     sim, _ = finished
     assert sim.history[0].cycles_solved >= 2  # cold start: periodicity needs two cycles
     for snap in sim.history:
-        assert snap.cycle.change < RunSettings().periodic_tolerance
+        # periodic by the step-wise rule or by reproducing its start state (hipwear.transient)
+        assert min(snap.cycle.change, snap.cycle.state_defect) < RunSettings().periodic_tolerance
         assert snap.cycle.load_error.max() < 1e-3
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from hipwear.cycle_records import state_defect
 from hipwear.ehl import SteadyProblem
 from hipwear.errors import ConvergenceError, InvalidParameterError
 from hipwear.gait import GaitProfile, load_profile
@@ -52,13 +53,30 @@ def cycle(streamed: list[tuple[int, int, float]]) -> tuple[CycleSolver, CycleRes
 
 
 def test_cold_start_is_periodic_within_three_cycles(cycle: tuple[CycleSolver, CycleResult]) -> None:
-    """Measured (33 nodes, 20 steps): changes 0.87 (cycle 1, the steady start's step 0 differs) and
-    0.0032 (cycle 2): periodic after 3 cycles, as model.md 11 item 4 expects (2-3 cycles cold)."""
+    """model.md 11 item 4 expects 2-3 cycles cold.  The first cycle starts from the steady
+    solution (no start state, no step-wise comparison); a later one is periodic by the step-wise
+    rule or by reproducing its own start (module docstring of hipwear.transient)."""
     _, result = cycle
     assert result.periodic
     assert result.cycles_to_periodic <= 3
-    assert math.isnan(result.cycles[0].change)
-    assert result.last.change < 0.01
+    assert math.isnan(result.cycles[0].change) and math.isnan(result.cycles[0].state_defect)
+    assert min(result.last.change, result.last.state_defect) < 0.01
+
+
+@pytest.mark.parametrize(("grid", "steps"), [(33, 10), (33, 20)])
+def test_a_cycle_that_reproduces_its_start_is_repeated_by_the_next(grid: int, steps: int) -> None:
+    """The state rule predicts periodicity: one more cycle from the accepted one changes h_min and
+    h_c step-wise by less than the tolerance, though the accepted cycle may differ from the one
+    before by far more (its start-up transient).  Measured: 33 nodes, 10 steps: accepted cycle 1
+    with change 0.85 and state defect 0.0084, the next cycle 0.0047 from it; 65 nodes, 100 steps:
+    1.08, 0.0092 and 0.0038."""
+    solver = CycleSolver(_params(grid), load_profile("prosim"), steps)
+    result = solver.run()
+    assert result.periodic and result.last.state_defect < solver.periodic_tolerance
+    more = solver.advance_cycle(result.steps[-1], result.steps)
+    record = CycleRecord.from_steps(result.last.index + 1, solver.times, more)
+    assert periodicity_change(result.last, record, solver.floor_m) < solver.periodic_tolerance
+    assert state_defect(result.steps[-1], more[-1]) < result.last.state_defect
 
 
 def test_every_step_is_load_balanced_in_3d(cycle: tuple[CycleSolver, CycleResult]) -> None:
@@ -123,10 +141,12 @@ def test_callback_streams_every_step(
 
 
 def test_warm_restart_from_a_periodic_cycle(cycle: tuple[CycleSolver, CycleResult]) -> None:
-    """From the periodic steps the next two cycles agree at once, in ~1 Newton iteration per step."""
+    """From the periodic steps one cycle suffices (it reproduces its start, the periodic state),
+    in ~1 Newton iteration per step."""
     solver, result = cycle
     again = solver.run(initial=result.steps)
-    assert again.periodic and again.cycles_to_periodic == 2
+    assert again.periodic and again.cycles_to_periodic == 1
+    assert again.last.state_defect < 0.01
     np.testing.assert_allclose(again.last.h_central_m, result.last.h_central_m, rtol=0.01)
     assert again.last.iterations.mean() <= 3
 
