@@ -8,12 +8,13 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    one cycle suffices when the update changed little; cycles are added until h_min(t)
    (:mod:`hipwear.transient`) *and* the cup wear per cycle change by less than
    ``periodic_tolerance`` between consecutive cycles, or until a cycle ends within that
-   tolerance of the film it started from (it then repeats itself, :mod:`hipwear.transient`).  The films of that cycle are the start
-   (H^{n-1}) of the new one: the head follows the slowly growing wear, so the film changes
-   little.  (Measured on 33 nodes: the first cycle after an early update still differs from
-   the second by ~10 % step-wise, the second from the third by < 0.1 %, so early updates take
-   2-3 cycles.  Carrying the films over with the new wear gap added, or re-seating the head
-   guess by it, made that worse and was dropped.);
+   tolerance of the film it started from (it then repeats itself, :mod:`hipwear.transient`).
+   The films of that cycle are the start (H^{n-1}) of the new one: the head follows the slowly
+   growing wear, so the film changes little.  (Measured on 33 nodes: the first cycle after an
+   early update still differs from the second by ~10 % step-wise, the second from the third by
+   < 0.1 %; with the start-state rule early updates take 2 cycles, 3 before it.  Carrying the
+   films over with the new wear gap added, or re-seating the head guess by it, made that worse
+   and was dropped.);
 2. the wear of that periodic cycle is accumulated per time step on the cup grid and, through
    Q(t_k), on the head grid (:class:`hipwear.wear.CycleWearAccumulator`);
 3. the geometry is updated with DN times the cycle maps (DN = ``WearLaw.update_interval``; the
