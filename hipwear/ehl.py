@@ -14,8 +14,11 @@ directions (X is never assumed parallel to the load).
 Solution method: damped semismooth Newton on the whole system.  The Newton equations are solved
 by GMRES on the exact Jacobian (the elastic part applied by FFT), preconditioned by the exact
 Jacobian restricted to a contact window (dense elastic block) and to its local part elsewhere,
-factorised by a Schur complement.  This replaces the point relaxation that stalls in the stiff
-hip regime (moving-load parameter M ~ 700-900, model.md 11 item 1).
+factorised by a Schur complement; where the window exceeds ``_DENSE_WINDOW_MAX`` nodes (257
+and 513 nodes at 3 kN) by the semi-system instead: the local Jacobian with the elastic
+self-term D00 in every dr/dH entry, one sparse LU, no dense block.  This replaces the point
+relaxation that stalls in the stiff hip regime (moving-load parameter M ~ 700-900, model.md 11
+item 1).
 
 Units: SI at the interface (``SteadyResult``); dimensionless inside (model.md section 5).
 """
