@@ -499,12 +499,12 @@ class _NewtonSolver:
         n2 = self.n * self.n
         m = self.interior.size
         lin = self.linearise(it)
-        local_jacobian, d_h = lin.local_jacobian, lin.d_h
+        d_h = lin.d_h
         fluid_pos, cav_pos, floor_pos = lin.fluid_pos, lin.cav_pos, lin.floor_pos
         rows_red, cols_red, vals, lr = lin.rows_red, lin.cols_red, lin.vals, lin.load_rows
 
         rebuilds = self.rebuilds
-        precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+        precond = self._preconditioner(lin, it, window)
         kept = self.rebuilds == rebuilds
         # row scaling of the merit (see the docstring)
         scale = np.ones(m + 3)
@@ -560,7 +560,7 @@ class _NewtonSolver:
                 self._cache = None
                 if self._memory is not None:
                     self._memory.discard(self._key)
-                precond = self._preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+                precond = self._preconditioner(lin, it, window)
                 sol, info = run_gmres(40, 4)
         else:
             sol, info = run_gmres(40, 4)
@@ -574,18 +574,11 @@ class _NewtonSolver:
         dp[self.interior] = sol[:m]
         return dp.reshape(self.n, self.n), sol[m:]
 
-    def _preconditioner(
-        self,
-        local_jacobian: Callable[[], sp.csr_matrix],
-        it: _Iterate,
-        d_h: sp.csr_matrix,
-        fluid_pos: np.ndarray,
-        window: np.ndarray,
-    ) -> _SchurPreconditioner:
+    def _preconditioner(self, lin: _Linearisation, it: _Iterate, window: np.ndarray) -> _SchurPreconditioner:
         """Return the Schur preconditioner, rebuilt only when the active set or window moved.
 
-        ``local_jacobian()`` assembles the local (sparse) part of the Jacobian, reduced numbering;
-        called only for a rebuild.
+        ``lin.local_jacobian()`` assembles the local (sparse) part of the Jacobian, reduced
+        numbering; called only for a rebuild.
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
         so it is kept while the node kinds are unchanged and GMRES converged quickly last time.
@@ -606,22 +599,16 @@ class _NewtonSolver:
             ):
                 return precond
         if window.size > _DENSE_WINDOW_MAX:
-            precond = self._semi_system_preconditioner(local_jacobian, it, d_h, fluid_pos)
+            precond = self._semi_system_preconditioner(lin, it)
         else:
-            precond = self._dense_window_preconditioner(local_jacobian, it, d_h, fluid_pos, window)
+            precond = self._dense_window_preconditioner(lin, it, window)
         self._cache = (precond, window.copy(), it.kind.copy())
         self.rebuilds += 1
         if self._memory is not None:
             self._memory.store_preconditioner(self._key, precond)
         return precond
 
-    def _semi_system_preconditioner(
-        self,
-        local_jacobian: Callable[[], sp.csr_matrix],
-        it: _Iterate,
-        d_h: sp.csr_matrix,
-        fluid_pos: np.ndarray,
-    ) -> _SchurPreconditioner:
+    def _semi_system_preconditioner(self, lin: _Linearisation, it: _Iterate) -> _SchurPreconditioner:
         """Return the exact solve of the local Jacobian plus the elastic self-term (semi-system).
 
         The film change at a node per unit pressure there, D00, goes into every dr/dH entry:
@@ -631,15 +618,15 @@ class _NewtonSolver:
         not with the contact area squared.
         """
         prob = self.prob
-        dh = d_h.tocoo()
+        dh = lin.d_h.tocoo()
         cols = self.idx_of[dh.col]
         keep = cols >= 0  # boundary columns carry P = 0
         size = self.interior.size + 3
         self_term = sp.csr_matrix(
-            (prob.d00 * dh.data[keep], (fluid_pos[dh.row[keep]], cols[keep])), shape=(size, size)
+            (prob.d00 * dh.data[keep], (lin.fluid_pos[dh.row[keep]], cols[keep])), shape=(size, size)
         )
         return _SchurPreconditioner(
-            (local_jacobian() + self_term).tocsr(),
+            (lin.local_jacobian() + self_term).tocsr(),
             np.zeros(0, dtype=np.int64),
             np.zeros(0, dtype=bool),
             np.zeros((0, 0)),
@@ -649,15 +636,11 @@ class _NewtonSolver:
         )
 
     def _dense_window_preconditioner(
-        self,
-        local_jacobian: Callable[[], sp.csr_matrix],
-        it: _Iterate,
-        d_h: sp.csr_matrix,
-        fluid_pos: np.ndarray,
-        window: np.ndarray,
+        self, lin: _Linearisation, it: _Iterate, window: np.ndarray
     ) -> _SchurPreconditioner:
         """Return the exact solve of the local Jacobian plus the dense elastic block of the window."""
         prob = self.prob
+        d_h, fluid_pos = lin.d_h, lin.fluid_pos
         win_red = self.idx_of[window]
         win_kind = it.kind[win_red]
         cav = win_kind == CAVITATED
@@ -679,7 +662,7 @@ class _NewtonSolver:
             blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
             dense[wfl] = blk
         return _SchurPreconditioner(
-            local_jacobian(),
+            lin.local_jacobian(),
             win_red,
             cav,
             dense,
