@@ -373,7 +373,6 @@ class _NewtonSolver:
             self._cache = (stored, None, None)
         self.gmres_iterations = 0
         self.rebuilds = 0
-        self.stale_aborts = 0
         self.history: list[float] = []
         self._reference: float | None = None
 
@@ -499,9 +498,7 @@ class _NewtonSolver:
         n2 = self.n * self.n
         m = self.interior.size
         lin = self.linearise(it)
-        d_h = lin.d_h
-        fluid_pos, cav_pos, floor_pos = lin.fluid_pos, lin.cav_pos, lin.floor_pos
-        rows_red, cols_red, vals, lr = lin.rows_red, lin.cols_red, lin.vals, lin.load_rows
+        fluid_pos, floor_pos = lin.fluid_pos, lin.floor_pos
 
         rebuilds = self.rebuilds
         precond = self._preconditioner(lin, it, window)
@@ -515,15 +512,7 @@ class _NewtonSolver:
 
         def matvec(v: FloatArray) -> FloatArray:
             self.work += 1
-            return scale * self._apply_jacobian(
-                d_p_full=(rows_red, cols_red, vals),
-                d_h=d_h,
-                fluid_pos=fluid_pos,
-                cav_pos=cav_pos,
-                floor_pos=floor_pos,
-                v=v,
-                lr=lr,
-            )
+            return scale * self._apply_jacobian(lin, v)
 
         def apply_precond(b: FloatArray) -> FloatArray:
             return precond.solve(b / scale)
@@ -556,7 +545,6 @@ class _NewtonSolver:
             # than the long GMRES a stale one can need (measured at 257 nodes: 133-160 iterations)
             sol, info = run_gmres(_GMRES_REBUILD // 3, 3)  # restarts check the true residual
             if info > 0:
-                self.stale_aborts += 1
                 self._cache = None
                 if self._memory is not None:
                     self._memory.discard(self._key)
@@ -671,7 +659,8 @@ class _NewtonSolver:
             exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
         )
 
-    def _apply_jacobian(self, d_p_full, d_h, fluid_pos, cav_pos, floor_pos, v, lr) -> FloatArray:
+    def _apply_jacobian(self, lin: _Linearisation, v: FloatArray) -> FloatArray:
+        """Return J v (unscaled rows) for the Jacobian ``lin``: the triplets plus d_h times the FFT."""
         prob = self.prob
         m = self.interior.size
         dp_full = np.zeros(self.n * self.n)
@@ -679,12 +668,11 @@ class _NewtonSolver:
         dx = v[m:]
         dh = prob.deformation(dp_full.reshape(self.n, self.n)).ravel() - prob.rigid_shape @ dx
         out = np.zeros(m + 3)
-        rows_red, cols_red, vals = d_p_full
-        np.add.at(out, rows_red, vals * v[cols_red])
-        out[fluid_pos] += d_h @ dh
-        out[cav_pos] = v[cav_pos]
-        out[floor_pos] = dh[self.interior[floor_pos]]
-        out[m:] = lr @ v[:m]
+        np.add.at(out, lin.rows_red, lin.vals * v[lin.cols_red])
+        out[lin.fluid_pos] += lin.d_h @ dh
+        out[lin.cav_pos] = v[lin.cav_pos]
+        out[lin.floor_pos] = dh[self.interior[lin.floor_pos]]
+        out[m:] = lin.load_rows @ v[:m]
         return out
 
     def reference_merit(self) -> float:

@@ -363,7 +363,7 @@ class CycleSolver:
             before = records[-1] if records else reference
             if before is not None:
                 record = replace(record, change=periodicity_change(before, record, self.floor_m))
-            if start is not None and start.grid.n == self.grid.n:
+            if start is not None:
                 record = replace(record, state_defect=state_defect(start, steps[-1]))
             records.append(record)
             guesses = steps
