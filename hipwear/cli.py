@@ -71,6 +71,7 @@ _FLAG_OF_PARAMETER = {
     "power": "--power",
     "update_interval": "--update-interval",
     "max_deposit": "--max-deposit",
+    "update_scheme": "--update",
 }
 
 

@@ -71,6 +71,12 @@ def add_wear_commands(subparsers: Any, number: Any, integer: Any, add_preset: An
         metavar="NM",
         help="largest wear depth per update in nm: shorter updates where DN would deposit more (off)",
     )
+    run.add_argument(
+        "--update",
+        choices=("explicit", "implicit"),
+        default=None,
+        help="geometry update: implicit (elastic response, stable) or explicit (model.md W4) (implicit)",
+    )
     run.add_argument("--out", required=True, metavar="FILE.nc", help="results file (netCDF)")
     run.add_argument("--resume", action="store_true", help="continue the run stored in --out")
     run.add_argument("--force", action="store_true", help="overwrite an existing --out")
@@ -119,6 +125,8 @@ def _wear_params(args: argparse.Namespace) -> tuple[HipParams, Any, Any]:
         law["power"] = args.power
     if args.max_deposit is not None:
         law["max_deposit"] = args.max_deposit
+    if args.update is not None:
+        law["update_scheme"] = args.update
     wear = WearLaw(**law)
     cycles = 15_000_000 if args.cycles is None else args.cycles
     settings = RunSettings(cycles=cycles, gait=str(args.gait), steps=args.steps)

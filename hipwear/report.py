@@ -52,8 +52,9 @@ def report_data(ds: xr.Dataset) -> dict[str, Any]:
     first), ``volume_cup_mm3``, ``volume_head_mm3``, ``max_depth_cup_um``, ``max_depth_head_um``
     (at the end), ``cycles``, ``complete``, ``seconds`` (wall time of the run), ``grid``,
     ``gait``, ``volume_mismatch`` (|V_cup - V_head| / V_cup at the end), ``updates`` (geometry
-    updates), ``update_interval`` (DN, cycles) and ``max_deposit_nm`` (the deposit limit per
-    update, None when off).
+    updates), ``update_interval`` (DN, cycles), ``max_deposit_nm`` (the deposit limit per
+    update, None when off) and ``update_scheme`` (``explicit`` or ``implicit``; files written
+    before the option existed are explicit).
     """
     cycles = ds["cycles"].values
     law = json.loads(ds.attrs.get("wear_law", "{}"))
@@ -90,6 +91,7 @@ def report_data(ds: xr.Dataset) -> dict[str, Any]:
         "updates": int(ds.sizes["cycle"]),
         "update_interval": law.get("update_interval"),
         "max_deposit_nm": law.get("max_deposit"),
+        "update_scheme": law.get("update_scheme", "explicit"),
     }
 
 
@@ -104,7 +106,8 @@ def format_report(data: dict[str, Any], title: str = "") -> str:
     if data.get("update_interval") is not None:
         limit = data.get("max_deposit_nm")
         lines.append(
-            f"  {data['updates']} geometry updates, DN = {data['update_interval']:g} cycles"
+            f"  {data['updates']} {data.get('update_scheme', 'explicit')} geometry updates, "
+            f"DN = {data['update_interval']:g} cycles"
             + (f", at most {limit:g} nm deposited per update" if limit is not None else "")
         )
     if data["table"]:

@@ -360,7 +360,8 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
     ds = open_results(path)
     try:
         params = HipParams.from_dict(json.loads(ds.attrs["params"]))
-        wear = WearLaw.from_dict(json.loads(ds.attrs["wear_law"]))
+        # files from before the implicit update existed were run with the explicit one
+        wear = WearLaw.from_dict({"update_scheme": "explicit"} | json.loads(ds.attrs["wear_law"]))
         settings = RunSettings.from_dict(json.loads(ds.attrs["settings"]))
     except (KeyError, json.JSONDecodeError) as exc:
         raise ResultsFileError(f"{path}: parameter attributes missing or unreadable ({exc})") from exc

@@ -19,11 +19,15 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    Q(t_k), on the head grid (:class:`hipwear.wear.CycleWearAccumulator`);
 3. the geometry is updated with DN times the cycle maps (DN = ``WearLaw.update_interval``; the
    last update takes the cycles left; with ``WearLaw.max_deposit`` set, fewer cycles where DN
-   would deposit more than that depth), and an immutable :class:`Snapshot` is recorded.
+   would deposit more than that depth), and an immutable :class:`Snapshot` is recorded.  With
+   ``WearLaw.update_scheme = "implicit"`` (the default) the maps are first corrected for the
+   pressure change the deposit itself causes (:mod:`hipwear.wear_update`, linearised backward
+   Euler); with ``"explicit"`` they are the periodic cycle's own (model.md W4).
 
-The wear of the update from N to N + DN is thus the wear of the periodic cycle at the geometry
-of N.  A failure (a step that does not converge, a cycle that does not become periodic, a
-non-finite value) raises :class:`hipwear.errors.SimulationError` whose ``.result`` is the list
+With the explicit scheme the wear of the update from N to N + DN is thus the wear of the
+periodic cycle at the geometry of N; ``Snapshot.cycle_wear`` is that cycle's wear either way.
+A failure (a step that does not converge, a cycle that does not become periodic, a non-finite
+value) raises :class:`hipwear.errors.SimulationError` whose ``.result`` is the list
 of snapshots completed; the simulation itself is left at the last good update.
 
 Example (a short, coarse run; the paper's run is ``RunSettings(cycles=15_000_000)`` at grid >= 65)::
@@ -39,6 +43,7 @@ Example (a short, coarse run; the paper's run is ``RunSettings(cycles=15_000_000
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -54,12 +59,15 @@ from .gait import GaitProfile, load_profile
 from .grid import CupGrid, FloatArray, set_frozen
 from .params import HipParams
 from .transient import CycleSolver
-from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_rate
+from .wear import CycleWearAccumulator, HeadGrid, WearState, film_factor, sliding_speed, wear_rate
 from .wear_params import RunSettings, WearLaw
+from .wear_update import implicit_cycle_wear
 
 __all__ = ["CycleWear", "Simulation", "Snapshot"]
 
 StepCallback = Callable[[int, int, SteadyResult], None]
+
+log = logging.getLogger(__name__)
 
 M3_TO_MM3 = 1e9
 PER_MC = 1e6
@@ -112,7 +120,8 @@ class Snapshot:
         Diagnostics of the periodic cycle whose wear this update added, i.e. the films and
         pressures at the geometry of the previous snapshot (unworn for the first).
     cycle_wear : CycleWear
-        That cycle's wear maps and volumes.
+        That cycle's wear maps and volumes (model.md W3; with the implicit update the geometry
+        received the corrected maps, see :mod:`hipwear.wear_update`).
     cycles_solved : int
         Gait cycles solved for this update until periodic.
     seconds : float
@@ -342,6 +351,33 @@ class Simulation:
         v_cup, v_head = acc.volumes()
         return CycleWear(cup=cup, head=head, volume_cup_m3=v_cup, volume_head_m3=v_head)
 
+    def _implicit_maps(self, result: CycleResult, interval: int) -> tuple[FloatArray, FloatArray]:
+        """Per-cycle cup and head maps of the linearly implicit update (:mod:`hipwear.wear_update`)."""
+        pressures = [np.asarray(s.pressure) for s in result.steps]
+        mobilities = [
+            self.wear.coefficient_si * self._speeds[k] * film_factor(s.film, self.wear)
+            for k, s in enumerate(result.steps)
+        ]
+        cup, head, correction = implicit_cycle_wear(
+            pressures,
+            mobilities,
+            self._rotations,
+            self.time_step,
+            interval,
+            self.solver.problem.kernel,
+            self.grid,
+            self.head_grid,
+        )
+        log.info(
+            "implicit update: %d contact nodes, %d CG iterations, volume x %.4f, dp %.2f to %.2f MPa",
+            correction.nodes,
+            correction.iterations,
+            correction.volume_ratio,
+            float(correction.pressure_change.min()) * 1e-6,
+            float(correction.pressure_change.max()) * 1e-6,
+        )
+        return cup, head
+
     def step(self) -> Snapshot:
         """Run one geometry update (module docstring) and return its snapshot.
 
@@ -371,7 +407,16 @@ class Simulation:
             )
         depth_rate = max(float(np.max(wear.cup)), float(np.max(wear.head)))
         interval = self.wear.cycles_for_update(depth_rate, self.settings.cycles - self.cycles)
-        self.state.update(wear.cup, wear.head, interval)
+        if self.wear.update_scheme == "implicit":
+            try:
+                cup, head = self._implicit_maps(result, interval)
+            except ConvergenceError as exc:
+                raise SimulationError(
+                    f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
+                ) from exc
+            self.state.update(cup, head, interval)
+        else:
+            self.state.update(wear.cup, wear.head, interval)
         self._worn = True
         self.restart = RestartState(result.steps, record, self._cycle_volume)
         seconds = (

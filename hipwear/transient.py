@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from ._memory import limit_heap_growth
 from .cycle_records import CycleRecord, CycleResult, periodicity_change, state_defect
 from .ehl import (
     MEMORY_BUDGET_MB,
@@ -241,6 +242,7 @@ class CycleSolver:
             raise InvalidParameterError(
                 f"periodic_tolerance = {periodic_tolerance!r} must lie in (0, 1) (relative change)"
             )
+        limit_heap_growth()  # long runs: freed arrays go back to the OS (hipwear._memory)
         self.params = HipParams.from_dict(params.to_dict())
         num = self.params.numerics
         if step_tolerance is not None:

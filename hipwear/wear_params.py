@@ -70,6 +70,14 @@ class WearLaw(ParamsBase):
         "(step-size control of the explicit update, model.md W4).  None: every update covers DN.",
     )
 
+    update_scheme: param.Selector[str] = param.Selector(
+        default="implicit",
+        objects=["explicit", "implicit"],
+        doc="Geometry update: 'implicit' takes the elastic pressure response to the deposit into "
+        "account (linearised backward Euler, hipwear.wear_update), stable for any DN and grid; "
+        "'explicit' adds DN times the periodic cycle's wear (model.md W4, the paper's scheme).",
+    )
+
     @classmethod
     def _check_value(cls, key: str, value: Any) -> Any:
         if key in _POSITIVE and isinstance(value, (int, float, np.floating, np.integer)):

@@ -39,6 +39,7 @@ SMALL = ["--preset", "head28", "--grid", "33", "--steps", "10", "--update-interv
             ["--max-deposit", "0"],
             "--max-deposit: max_deposit = 0 nm is out of range: valid range 0.1 to 10000 nm",
         ),
+        (["--update", "sideways"], "--update: invalid choice: 'sideways'"),
     ],
 )
 def test_bad_input_exits_2_and_writes_nothing(

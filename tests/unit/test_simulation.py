@@ -94,9 +94,11 @@ def test_cup_and_head_volumes_agree_at_every_update(finished: tuple[Simulation, 
     np.testing.assert_array_less(np.abs(volumes[:, 0] - volumes[:, 1]) / volumes[:, 0], 0.01)
 
 
-def test_update_adds_interval_times_the_cycle_wear(finished: tuple[Simulation, Path]) -> None:
-    """W4: d(N + DN) = d(N) + DN d^cycle on both grids."""
-    sim, _ = finished
+def test_explicit_update_adds_interval_times_the_cycle_wear() -> None:
+    """W4 (``update_scheme="explicit"``): d(N + DN) = d(N) + DN d^cycle on both grids."""
+    law = WearLaw(update_interval=INTERVAL, update_scheme="explicit")
+    sim = Simulation(_params(), law, RunSettings(cycles=2 * INTERVAL, steps=STEPS))
+    sim.run()
     before, after = sim.history[0], sim.history[1]
     np.testing.assert_allclose(
         after.wear_depth_cup, before.wear_depth_cup + INTERVAL * after.cycle_wear.cup, rtol=1e-12, atol=1e-22
@@ -273,3 +275,41 @@ def test_report_of_a_short_run(finished: tuple[Simulation, Path]) -> None:
     assert data["cycles"] == UPDATES * INTERVAL and data["complete"] is True
     assert data["updates"] == UPDATES and data["update_interval"] == INTERVAL
     assert data["max_deposit_nm"] is None
+
+
+def test_implicit_update_flattens_the_deposit_keeps_volumes_and_resumes(tmp_path: Path) -> None:
+    """``update_scheme="implicit"`` (the default, hipwear.wear_update): the update adds less than DN times the
+    periodic cycle's wear at its peak (the loaded spot unloads as it wears), the head receives the
+    cup's volume (1 %), the scheme is stored in the file and a resume repeats the run."""
+    law = WearLaw(update_interval=INTERVAL)
+    assert law.update_scheme == "implicit"  # the default
+    sim = Simulation(_params(), law, RunSettings(cycles=2 * INTERVAL, steps=STEPS))
+    path = tmp_path / "implicit.nc"
+    first = sim.step()
+    write_results(sim, path)
+    added = first.wear_depth_cup
+    assert added.max() < INTERVAL * first.cycle_wear.cup.max()
+    assert abs(first.volume_head_m3 - first.volume_cup_m3) < 0.01 * first.volume_cup_m3
+    sim.step()
+    resumed = load_simulation(path)
+    assert resumed.wear.update_scheme == "implicit"
+    resumed.run()
+    assert_same_results(to_dataset(sim), to_dataset(resumed))
+    assert report_data(open_results(path))["update_scheme"] == "implicit"
+
+
+def test_a_file_without_update_scheme_resumes_explicitly(
+    finished: tuple[Simulation, Path], tmp_path: Path
+) -> None:
+    """Results files written before the implicit update existed were run with the explicit one;
+    their resume must keep it (the default changed)."""
+    import json
+
+    ds = open_results(finished[1].with_name("part.nc")).load()
+    law = json.loads(ds.attrs["wear_law"])
+    law.pop("update_scheme")
+    ds.attrs["wear_law"] = json.dumps(law)
+    old = tmp_path / "old.nc"
+    ds.to_netcdf(old, engine="h5netcdf")
+    assert load_simulation(old).wear.update_scheme == "explicit"
+    assert load_simulation(finished[1]).wear.update_scheme == "implicit"

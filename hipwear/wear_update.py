@@ -1,0 +1,184 @@
+"""Linearly implicit geometry update: the elastic pressure response of the worn contact (model.md W4).
+
+The explicit update of model.md W4 adds ``DN d^cycle``, the wear of the periodic cycle at the
+geometry of N, for all DN cycles.  In a conforming contact the pressure answers a local gap
+change ``Delta`` within the contact with ``C dp = s - Delta`` (C: the elastic compliance of
+:mod:`hipwear.elasticity`, s: a rigid approach), so a spot that wears faster unloads.  Per unit
+pressure a node wears ``g = sum_k k_w v_k (R_a/h_eff,k)^a Dt`` per cycle (the mobility summed
+over the steps it carries pressure), so the explicit update of a perturbation of the wear map
+with compliance eigenvalue lambda is multiplied by ``1 - DN g / lambda`` per update: it is
+unstable for ``DN g / lambda > 2``.  lambda scales with the grid spacing (a one-cell spot has
+lambda ~ D_00), so the stable DN halves with every grid refinement: the pit of the README's
+257-node and 3 k_w runs.
+
+This module takes that response implicitly (linearised backward Euler in the wear depth): the
+pressure change dp over the update solves, on the nodes S that carry pressure in the cycle,
+
+    (C_SS + DN G) dp = s - DN w ,   sum_S A dp r_hat = 0 (the load is unchanged) ,
+
+with G = diag(g), w the explicit cup wear per cycle and s = e . r_hat a rigid shift (three
+unknowns e, for the three force components).  Each step's rate becomes
+``k_w v (R_a/h_eff)^a max(p_k + dp, 0)`` where ``p_k > 0`` (0 elsewhere), and the cup and head maps
+are accumulated from those rates exactly as the explicit ones (:class:`CycleWearAccumulator`), so
+the two volumes stay equal.  The correction is O(DN^2) for smooth wear (the same order as the
+update's own error) and damps a one-cell mode by ``lambda / (lambda + DN g)`` instead of
+amplifying it.
+
+Simplifications (documented, not hidden): one dp for all steps (the stance contact spot moves
+little in the cup frame); the film factor is held at its explicit value (the film in a
+conforming contact changes little with a local gap change); the head's own gap change is not in
+the linear system (its scar is swept, its rate per point lower), only its rates are corrected.
+
+The linear system is symmetric positive definite (C is, G >= 0) and is solved by conjugate
+gradients with a Jacobi preconditioner, C applied by the kernel's zero-padded FFT.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from .elasticity import ElasticKernel
+from .errors import ConvergenceError, InvalidParameterError
+from .grid import CupGrid, FloatArray
+from .wear import CycleWearAccumulator, HeadGrid
+
+__all__ = ["ImplicitCorrection", "implicit_cycle_wear"]
+
+CG_TOLERANCE = 1e-8  # relative residual of each conjugate-gradient solve
+CG_MAX_ITERATIONS = 500
+
+
+@dataclass(frozen=True)
+class ImplicitCorrection:
+    """What the implicit update changed (diagnostics), SI units.
+
+    Attributes
+    ----------
+    pressure_change : ndarray, shape (n, n)
+        dp (Pa) on the cup grid, 0 outside the nodes that carry pressure.
+    nodes : int
+        Nodes in S.
+    iterations : int
+        Conjugate-gradient iterations of the four solves together.
+    volume_ratio : float
+        Cup volume per cycle after the correction over before.
+    """
+
+    pressure_change: FloatArray
+    nodes: int
+    iterations: int
+    volume_ratio: float
+
+
+def _cg(
+    apply: Callable[[FloatArray], FloatArray], rhs: FloatArray, diag: FloatArray
+) -> tuple[FloatArray, int]:
+    """Preconditioned conjugate gradients for ``apply(x) = rhs`` (SPD), Jacobi preconditioner."""
+    x = np.zeros_like(rhs)
+    r = rhs.copy()
+    norm0 = float(np.linalg.norm(rhs))
+    if norm0 == 0.0:
+        return x, 0
+    z = r / diag
+    d = z.copy()
+    rz = float(r @ z)
+    for it in range(1, CG_MAX_ITERATIONS + 1):
+        q = apply(d)
+        alpha = rz / float(d @ q)
+        x += alpha * d
+        r -= alpha * q
+        if float(np.linalg.norm(r)) <= CG_TOLERANCE * norm0:
+            return x, it
+        z = r / diag
+        rz_new = float(r @ z)
+        d = z + (rz_new / rz) * d
+        rz = rz_new
+    raise ConvergenceError(
+        f"implicit wear update: conjugate gradients did not converge in {CG_MAX_ITERATIONS} iterations "
+        f"(residual {float(np.linalg.norm(r)) / norm0:.1e})"
+    )
+
+
+def implicit_cycle_wear(
+    pressures: Sequence[FloatArray],
+    mobilities: Sequence[FloatArray],
+    rotations: npt.ArrayLike,
+    dt: float,
+    interval: int,
+    kernel: ElasticKernel,
+    cup_grid: CupGrid,
+    head_grid: HeadGrid,
+) -> tuple[FloatArray, FloatArray, ImplicitCorrection]:
+    """Return the per-cycle cup and head wear maps of the linearly implicit update (module docstring).
+
+    Parameters
+    ----------
+    pressures : sequence of ndarray, shape (n, n)
+        Pressure p_k of each step of the periodic cycle (Pa).
+    mobilities : sequence of ndarray, shape (n, n)
+        ``k_w v_k (R_a/h_eff,k)^a`` of each step (m/(Pa s)): the wear rate per unit pressure.
+    rotations : array_like, shape (steps, 3, 3)
+        Head-to-cup rotation Q(t_k) of each step.
+    dt : float
+        Time step (s).
+    interval : int
+        Cycles DN the update covers.
+    kernel : ElasticKernel
+        The cup grid's kernel (``deformation(p)``: m from Pa; ``self_compliance``: m/Pa).
+    cup_grid, head_grid : CupGrid, HeadGrid
+        The two grids.
+
+    Returns
+    -------
+    cup, head : ndarray
+        Wear per cycle (m) on the two grids; ``interval`` times these is the update.
+    correction : ImplicitCorrection
+        Diagnostics.
+    """
+    if len(pressures) != len(mobilities) or not pressures:
+        raise InvalidParameterError("implicit wear update: one pressure and one mobility map per step needed")
+    q = np.asarray(rotations, dtype=float)
+    p_steps = np.asarray(pressures, dtype=float)
+    m_steps = np.asarray(mobilities, dtype=float)
+    explicit: FloatArray = np.sum(m_steps * p_steps, axis=0) * dt
+    g: FloatArray = np.sum(np.where(p_steps > 0.0, m_steps, 0.0), axis=0) * dt
+    contact = g > 0.0
+    area = cup_grid.node_area[contact]
+    dn = float(interval)
+    diag = kernel.self_compliance + dn * g[contact]
+    full = np.zeros(cup_grid.shape)
+
+    def apply(x: FloatArray) -> FloatArray:
+        full[contact] = x
+        u = kernel.deformation(full)
+        return np.asarray(u[contact] + dn * g[contact] * x)
+
+    iterations = 0
+    shifts = []
+    for c in range(3):
+        y, its = _cg(apply, cup_grid.r_hat[c][contact], diag)
+        shifts.append(y)
+        iterations += its
+    y_w, its = _cg(apply, dn * explicit[contact], diag)
+    iterations += its
+    r_hat = cup_grid.r_hat[:, contact]
+    forces = np.array([[float(np.sum(area * r_hat[d] * shifts[c])) for c in range(3)] for d in range(3)])
+    target = np.array([float(np.sum(area * r_hat[d] * y_w)) for d in range(3)])
+    e = np.linalg.solve(forces, target)
+    dp = np.zeros(cup_grid.shape)
+    dp[contact] = sum(e[c] * shifts[c] for c in range(3)) - y_w
+
+    acc = CycleWearAccumulator(cup_grid, head_grid)
+    for k, (p, m) in enumerate(zip(p_steps, m_steps, strict=True)):
+        corrected = np.where(p > 0.0, m * np.maximum(p + dp, 0.0), 0.0)
+        acc.add_step(corrected, q[k], dt)
+    cup, head = acc.maps()
+    v_explicit = float(np.sum(explicit * cup_grid.node_area))
+    v_implicit = float(np.sum(cup * cup_grid.node_area))
+    ratio = v_implicit / v_explicit if v_explicit > 0 else 1.0
+    dp.setflags(write=False)
+    return cup, head, ImplicitCorrection(dp, int(np.count_nonzero(contact)), iterations, ratio)
