@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from ._memory import limit_heap_growth
+from ._memory import limit_heap_growth, trim_heap
 from .cycle_records import CycleRecord, CycleResult, periodicity_change, state_defect
 from .ehl import (
     MEMORY_BUDGET_MB,
@@ -242,7 +242,7 @@ class CycleSolver:
             raise InvalidParameterError(
                 f"periodic_tolerance = {periodic_tolerance!r} must lie in (0, 1) (relative change)"
             )
-        limit_heap_growth()  # long runs: freed arrays go back to the OS (hipwear._memory)
+        limit_heap_growth()  # long runs: freed factorisations go back to the OS (hipwear._memory)
         self.params = HipParams.from_dict(params.to_dict())
         num = self.params.numerics
         if step_tolerance is not None:
@@ -463,6 +463,7 @@ class CycleSolver:
                 result = self._step(k, cycle, previous, None if guesses is None else guesses[k])
             steps.append(result)
             previous = result
+            trim_heap()  # freed arrays back to the OS: resident memory stays near the live set
             if self.callback is not None:
                 self.callback(k, cycle, result)
         return steps

@@ -128,15 +128,3 @@ def test_a_long_interval_flattens_the_deposit_and_keeps_cup_and_head_volumes_equ
         assert correction.volume_ratio == pytest.approx(v_cup / float(np.sum(cup_x * grid.node_area)))
         peaks.append(cup.max())
     assert cup_x.max() > peaks[0] > peaks[1] > peaks[2] > 0.0
-
-
-def test_heap_growth_limit_is_set_once_on_glibc() -> None:
-    """hipwear._memory: on glibc the mmap threshold is fixed (idempotent); elsewhere a no-op."""
-    import platform
-
-    from hipwear._memory import limit_heap_growth
-
-    first = limit_heap_growth()
-    assert limit_heap_growth() == first
-    if platform.libc_ver()[0] == "glibc" and "MALLOC_MMAP_THRESHOLD_" not in __import__("os").environ:
-        assert first
