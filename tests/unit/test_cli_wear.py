@@ -107,3 +107,14 @@ def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["report", str(out), str(out), "--json"]) == 2
     assert "--json takes one results file" in capsys.readouterr().err
     assert main(["report", str(out), "--plot", str(tmp_path / "curves.txt")]) == 2
+
+
+def test_update_flag_selects_the_scheme(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--update explicit`` runs the paper's W4 update and the file and report say so."""
+    out = tmp_path / "explicit.nc"
+    assert main(["run", *SMALL, "--cycles", "1e5", "--update", "explicit", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["report", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["update_scheme"] == "explicit"
+    assert main(["report", str(out)]) == 0
+    assert "explicit geometry updates" in capsys.readouterr().out
