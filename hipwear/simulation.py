@@ -59,7 +59,7 @@ from .gait import GaitProfile, load_profile
 from .grid import CupGrid, FloatArray, set_frozen
 from .params import HipParams
 from .transient import CycleSolver
-from .wear import CycleWearAccumulator, HeadGrid, WearState, film_factor, sliding_speed, wear_rate
+from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_mobility, wear_rate
 from .wear_params import RunSettings, WearLaw
 from .wear_update import implicit_cycle_wear
 
@@ -354,10 +354,7 @@ class Simulation:
     def _implicit_maps(self, result: CycleResult, interval: int) -> tuple[FloatArray, FloatArray]:
         """Per-cycle cup and head maps of the linearly implicit update (:mod:`hipwear.wear_update`)."""
         pressures = [np.asarray(s.pressure) for s in result.steps]
-        mobilities = [
-            self.wear.coefficient_si * self._speeds[k] * film_factor(s.film, self.wear)
-            for k, s in enumerate(result.steps)
-        ]
+        mobilities = [wear_mobility(s.film, self._speeds[k], self.wear) for k, s in enumerate(result.steps)]
         cup, head, correction = implicit_cycle_wear(
             pressures,
             mobilities,

@@ -40,6 +40,7 @@ __all__ = [
     "film_factor",
     "head_depth_on_cup",
     "sliding_speed",
+    "wear_mobility",
     "wear_rate",
 ]
 
@@ -197,8 +198,23 @@ def wear_rate(
             f"pressure must be finite and >= 0 Pa for the wear law; {bad.size} values are not "
             f"(first: {bad.flat[0]:g} Pa)"
         )
+    return np.asarray(p * wear_mobility(film_m, sliding_speed_m_s, law), dtype=float)
+
+
+def wear_mobility(film_m: npt.ArrayLike, sliding_speed_m_s: npt.ArrayLike, law: WearLaw) -> FloatArray:
+    """Return the wear rate per unit pressure k_w v (R_a / max(h, h_0))^a (m/(Pa s)), model.md W1.
+
+    Parameters
+    ----------
+    film_m : array_like
+        Film thickness h (m).
+    sliding_speed_m_s : array_like
+        Sliding speed v (m/s), :func:`sliding_speed`.
+    law : WearLaw
+        k_w, R_a, a, h_0.
+    """
     v = np.asarray(sliding_speed_m_s, dtype=float)
-    return np.asarray(law.coefficient_si * p * v * film_factor(film_m, law), dtype=float)
+    return np.asarray(law.coefficient_si * v * film_factor(film_m, law), dtype=float)
 
 
 # ----------------------------------------------------------------------------- map transfer
