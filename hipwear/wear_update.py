@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.sparse.linalg import LinearOperator, cg
 
 from .elasticity import ElasticKernel
 from .errors import ConvergenceError, InvalidParameterError
@@ -77,30 +78,23 @@ class ImplicitCorrection:
 def _cg(
     apply: Callable[[FloatArray], FloatArray], rhs: FloatArray, diag: FloatArray
 ) -> tuple[FloatArray, int]:
-    """Preconditioned conjugate gradients for ``apply(x) = rhs`` (SPD), Jacobi preconditioner."""
-    x = np.zeros_like(rhs)
-    r = rhs.copy()
-    norm0 = float(np.linalg.norm(rhs))
-    if norm0 == 0.0:
-        return x, 0
-    z = r / diag
-    d = z.copy()
-    rz = float(r @ z)
-    for it in range(1, CG_MAX_ITERATIONS + 1):
-        q = apply(d)
-        alpha = rz / float(d @ q)
-        x += alpha * d
-        r -= alpha * q
-        if float(np.linalg.norm(r)) <= CG_TOLERANCE * norm0:
-            return x, it
-        z = r / diag
-        rz_new = float(r @ z)
-        d = z + (rz_new / rz) * d
-        rz = rz_new
-    raise ConvergenceError(
-        f"implicit wear update: conjugate gradients did not converge in {CG_MAX_ITERATIONS} iterations "
-        f"(residual {float(np.linalg.norm(r)) / norm0:.1e})"
-    )
+    """Solve ``apply(x) = rhs`` (SPD) by scipy's conjugate gradients, Jacobi preconditioner."""
+    n = rhs.size
+    count = [0]
+
+    def tick(_: FloatArray) -> None:
+        count[0] += 1
+
+    op = LinearOperator((n, n), matvec=apply, dtype=float)
+    jacobi = LinearOperator((n, n), matvec=lambda v: v / diag, dtype=float)
+    x, info = cg(op, rhs, rtol=CG_TOLERANCE, atol=0.0, maxiter=CG_MAX_ITERATIONS, M=jacobi, callback=tick)
+    if info != 0:
+        residual = float(np.linalg.norm(apply(x) - rhs)) / float(np.linalg.norm(rhs))
+        raise ConvergenceError(
+            f"implicit wear update: conjugate gradients did not converge in {CG_MAX_ITERATIONS} "
+            f"iterations (residual {residual:.1e})"
+        )
+    return np.asarray(x, dtype=float), count[0]
 
 
 def implicit_cycle_wear(
