@@ -254,11 +254,18 @@ def test_head_volume_equals_cup_volume(prosim: dict[str, np.ndarray], n: int, ex
     assert abs(v_head - v_cup) / v_cup < 1e-3
 
 
-def _prosim_cycle(cup: CupGrid, head: HeadGrid, prosim: dict[str, np.ndarray]) -> CycleWearAccumulator:
+def _prosim_cycle(
+    cup: CupGrid,
+    head: HeadGrid,
+    prosim: dict[str, np.ndarray],
+    half_angle_deg: float = 15.0,
+    film_m: float | None = None,
+) -> CycleWearAccumulator:
     """One ProSim cycle with a quasi-static contact model, for the scar shapes of model.md 10.2.
 
-    Pressure: Hertz cap along F, half-angle 15 deg at 3000 N scaling as F^(1/3), p_0 = 3F/(2 pi a^2).
-    Film: Hamrock-Dowson-like h_c = 44 nm (|omega x F_hat| / 2 rad/s)^0.64 (|F| / 3000 N)^-0.22
+    Pressure: Hertz cap along F, half-angle ``half_angle_deg`` at 3000 N scaling as F^(1/3),
+    p_0 = 3F/(2 pi a^2).  Film: ``film_m`` (m) at every step if given, else the quasi-static
+    Hamrock-Dowson-like h_c = 44 nm (|omega x F_hat| / 2 rad/s)^0.64 (|F| / 3000 N)^-0.22
     (model.md 10.4, 28 mm head), floored by the law at h_0.  A stand-in for the EHL solution.
     """
     law = WearLaw()
@@ -266,10 +273,14 @@ def _prosim_cycle(cup: CupGrid, head: HeadGrid, prosim: dict[str, np.ndarray]) -
     for force, omega, q in zip(prosim["F"], prosim["omega"], prosim["Q"], strict=True):
         load = float(np.linalg.norm(force))
         direction = force / load
-        half_angle = np.radians(15.0) * (load / 3000.0) ** (1.0 / 3.0)
+        half_angle = np.radians(half_angle_deg) * (load / 3000.0) ** (1.0 / 3.0)
         p0 = 3.0 * load / (2.0 * np.pi * (half_angle * cup.radius) ** 2)
         pressure = p0 * _cap(_angle_from(direction, cup), half_angle, 0.5)
-        film = 44e-9 * (np.linalg.norm(np.cross(omega, direction)) / 2.0) ** 0.64 * (load / 3000.0) ** -0.22
+        if film_m is None:
+            entrainment = np.linalg.norm(np.cross(omega, direction))
+            film = 44e-9 * (entrainment / 2.0) ** 0.64 * (load / 3000.0) ** -0.22
+        else:
+            film = film_m
         acc.add_step(wear_rate(pressure, film, sliding_speed(cup, omega), law), q, DT)
     return acc
 
@@ -298,6 +309,30 @@ def test_head_scar_has_two_lobes_and_cup_scar_one(prosim: dict[str, np.ndarray])
     v_cup, v_head = acc.volumes()
     assert abs(v_head - v_cup) / v_cup < 1e-3
     assert acc.cup_depth.max() > acc.head_depth.max()  # model.md 10.2: the cup scar is concentrated
+
+
+@pytest.mark.parametrize(
+    ("half_angle_deg", "film_m", "lobes"),
+    [(23.4, 37e-9, 1), (12.5, 37e-9, 2), (23.4, None, 2)],
+    ids=["dry-width-constant-film", "narrow-constant-film", "dry-width-quasi-static-film"],
+)
+def test_head_lobes_need_a_narrow_contact_or_a_thin_film_at_the_turning_point(
+    prosim: dict[str, np.ndarray], half_angle_deg: float, film_m: float | None, lobes: int
+) -> None:
+    # Why the EHL head scar is one lobe (README, issue 4 acceptance 4).  The head point under the
+    # load at t = 0.5 (FE = -15 deg, FE's turning point) and the one at t = 0.12 are 39 deg apart.
+    # With the contact of the layered dry solution (23.4 deg half-angle at 3000 N, Head 28,
+    # model.md 6.5) and a film constant over the cycle (the transient EHL film: h_c 34.5-37.4 nm
+    # from t = 0.15 to 0.55 s, Head 28, 65 nodes), the two load points' wear merges into one lobe
+    # (measured at 65: one maximum at theta_H = 92.8 deg).  It splits into two when the contact is
+    # narrower (12.5 deg: lobes at 84.4 and 104.1 deg, 98 %) or when the film thins at the turning point,
+    # where the entrainment |omega x F_hat| drops to 0.28 rad/s (quasi-static film: lobes at 90.0
+    # and 112.5 deg, the second 73 % of the first).  Counted as maxima above 20 % of the largest.
+    cup, head = _grids(65)
+    acc = _prosim_cycle(cup, head, prosim, half_angle_deg=half_angle_deg, film_m=film_m)
+    assert len(_local_maxima(acc.head_depth, periodic_phi=True)) == lobes
+    v_cup, v_head = acc.volumes()
+    assert abs(v_head - v_cup) / v_cup < 1e-3
 
 
 def test_head_map_round_trip_at_fixed_rotation() -> None:
