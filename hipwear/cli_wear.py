@@ -98,6 +98,12 @@ def add_wear_commands(subparsers: Any, number: Any, integer: Any, add_preset: An
         metavar="FIG.png",
         help="also save the wear curves of all files (png, svg, pdf)",
     )
+    report.add_argument(
+        "--against",
+        choices=("cycles", "kwn"),
+        default="cycles",
+        help="x axis of --plot: cycles, or k_w N for the wear-coefficient scaling study (cycles)",
+    )
     report.set_defaults(handler=_run_report)
 
 
@@ -231,7 +237,7 @@ def _run_report(args: argparse.Namespace) -> int:
             print(format_report(data, f"hipwear report: {path}"))
     if args.plot is not None:
         labels = [Path(p).stem for p in args.paths]
-        plot_wear_curves(datasets, labels, args.plot)
+        plot_wear_curves(datasets, labels, args.plot, against=args.against)
         if not args.json:
             print(f"wear curves saved to {args.plot}")
     return 0

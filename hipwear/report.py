@@ -15,7 +15,16 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-__all__ = ["REPORT_MC", "format_report", "plot_wear_curves", "report_data", "wear_rates_per_mc"]
+from .errors import InvalidParameterError, ResultsFileError
+
+__all__ = [
+    "REPORT_MC",
+    "format_report",
+    "plot_wear_curves",
+    "report_data",
+    "wear_coefficient",
+    "wear_rates_per_mc",
+]
 
 REPORT_MC = (1, 2, 4, 6, 8, 12, 15)
 MC = 1_000_000
@@ -130,13 +139,29 @@ def format_report(data: dict[str, Any], title: str = "") -> str:
     return "\n".join(lines)
 
 
-def plot_wear_curves(datasets: list[xr.Dataset], labels: list[str], path: str) -> None:
+def wear_coefficient(ds: xr.Dataset) -> float:
+    """Wear coefficient k_w (mm^3/(N m)) of a results file's run (its ``wear_law`` attribute)."""
+    try:
+        return float(json.loads(ds.attrs["wear_law"])["coefficient"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ResultsFileError(f"results file without a readable wear coefficient ({exc})") from exc
+
+
+def plot_wear_curves(
+    datasets: list[xr.Dataset], labels: list[str], path: str, against: str = "cycles"
+) -> None:
     """Save a figure of wear volume and wear rate per MC against cycles for several runs (PNG, SVG, PDF).
 
-    Left: accumulated volume of cup (solid) and head (dashed) against millions of cycles.  Right:
-    cup wear rate of each whole MC (:func:`wear_rates_per_mc`), or, for runs shorter than one MC,
-    the periodic cycle's rate at each update.  Drawn headless with matplotlib's Agg backend.
+    ``against="cycles"``: left, accumulated volume of cup (solid) and head (dashed) against
+    millions of cycles; right, cup wear rate of each whole MC (:func:`wear_rates_per_mc`), or, for
+    runs shorter than one MC, the periodic cycle's rate at each update.  ``against="kwn"``: the
+    wear-coefficient scaling plot of model.md 10.3: volumes (left) and maximum depths of cup
+    (solid) and head (dashed, right) against k_w N (mm^3/(N m)), on which runs with different
+    k_w coincide when the wear depends on k_w and N only through their product.  Drawn headless
+    with matplotlib's Agg backend.
     """
+    if against not in ("cycles", "kwn"):
+        raise InvalidParameterError(f"against = {against!r}: must be 'cycles' or 'kwn'")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,20 +169,30 @@ def plot_wear_curves(datasets: list[xr.Dataset], labels: list[str], path: str) -
 
     fig, (ax_v, ax_r) = plt.subplots(1, 2, figsize=(9.0, 3.6), constrained_layout=True)
     for ds, label in zip(datasets, labels, strict=True):
-        mc = ds["cycles"].values / MC
-        mc0 = np.concatenate([[0.0], mc])
-        (line,) = ax_v.plot(mc0, np.concatenate([[0.0], ds["volume_cup"].values]), label=f"{label} cup")
+        scale = wear_coefficient(ds) if against == "kwn" else 1.0 / MC
+        x0 = np.concatenate([[0.0], ds["cycles"].values * scale])
+        (line,) = ax_v.plot(x0, np.concatenate([[0.0], ds["volume_cup"].values]), label=f"{label} cup")
         head = np.concatenate([[0.0], ds["volume_head"].values])
-        ax_v.plot(mc0, head, "--", color=line.get_color(), label=f"{label} head")
+        ax_v.plot(x0, head, "--", color=line.get_color(), label=f"{label} head")
+        if against == "kwn":
+            for name, style in (("max_depth_cup", "-"), ("max_depth_head", "--")):
+                depth = np.concatenate([[0.0], ds[name].values])
+                ax_r.plot(x0, depth, style, color=line.get_color(), label=f"{label} {name[10:]}")
+            continue
         rates = wear_rates_per_mc(ds["cycles"].values, ds["volume_cup"].values)
         if rates:
             ax_r.plot(np.arange(1, len(rates) + 1), rates, "o-", color=line.get_color(), label=label)
         else:
-            ax_r.plot(mc, ds["wear_rate_cup"].values, "o-", color=line.get_color(), label=label)
-    ax_v.set_xlabel("cycles (millions)")
+            ax_r.plot(x0[1:], ds["wear_rate_cup"].values, "o-", color=line.get_color(), label=label)
+    if against == "kwn":
+        ax_v.set_xlabel("$k_w N$ (mm$^3$/(N m))")
+        ax_r.set_xlabel("$k_w N$ (mm$^3$/(N m))")
+        ax_r.set_ylabel("maximum wear depth ($\\mu$m)")
+    else:
+        ax_v.set_xlabel("cycles (millions)")
+        ax_r.set_xlabel("million cycles")
+        ax_r.set_ylabel("cup wear rate (mm$^3$/MC)")
     ax_v.set_ylabel("wear volume (mm$^3$)")
-    ax_r.set_xlabel("million cycles")
-    ax_r.set_ylabel("cup wear rate (mm$^3$/MC)")
     ax_r.set_ylim(bottom=0.0)
     for ax in (ax_v, ax_r):
         ax.grid(alpha=0.3)

@@ -104,6 +104,10 @@ def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str
     figure = tmp_path / "curves.png"
     assert main(["report", str(out), str(out), "--plot", str(figure)]) == 0
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    scaling = tmp_path / "scaling.svg"  # model.md 10.3: volumes and depths against k_w N
+    assert main(["report", str(out), "--plot", str(scaling), "--against", "kwn"]) == 0
+    assert scaling.read_text().lstrip().startswith("<?xml")
+    assert main(["report", str(out), "--plot", str(scaling), "--against", "time"]) == 2
     assert main(["report", str(out), str(out), "--json"]) == 2
     assert "--json takes one results file" in capsys.readouterr().err
     assert main(["report", str(out), "--plot", str(tmp_path / "curves.txt")]) == 2
