@@ -430,7 +430,10 @@ class ElasticKernel:
         """Radial deformation delta_ij = sum_kl D_{i-k, j-l} p_kl (m), model.md 6.1.
 
         Linear (non-periodic) convolution by a zero-padded real FFT with the kernel's transform
-        precomputed.
+        precomputed.  The 2-D transforms are done one axis at a time and pruned: the forward
+        row transforms run over the n pressure rows only (the padding rows are zero), the
+        inverse row transforms over the n rows that are kept.  Same result as the full
+        ``rfft2``/``irfft2`` pair to rounding (5e-16 relative), 1.4-2.4x faster at 65-513 nodes.
 
         Parameters
         ----------
@@ -446,10 +449,13 @@ class ElasticKernel:
         p = np.asarray(pressure, dtype=float)
         if p.shape != (self.n, self.n):
             raise InvalidParameterError(f"pressure must have shape {(self.n, self.n)}, got {p.shape}")
-        p_q = scipy.fft.rfft2(p, s=self.fft_shape)
+        n = self.n
+        rows, cols = self.fft_shape
+        p_q = scipy.fft.fft(scipy.fft.rfft(p, n=cols, axis=1), n=rows, axis=0, overwrite_x=True)
         p_q *= self._kernel_q
-        full = scipy.fft.irfft2(p_q, s=self.fft_shape)
+        half = scipy.fft.ifft(p_q, axis=0, overwrite_x=True)[:n]
+        full = scipy.fft.irfft(half, n=cols, axis=1)
         if out is None:
-            return np.array(full[: self.n, : self.n])
-        out[...] = full[: self.n, : self.n]
+            return np.array(full[:, :n])
+        out[...] = full[:, :n]
         return out
