@@ -77,6 +77,10 @@ log = logging.getLogger(__name__)
 
 MIN_STEPS = 8
 _MAX_HALVINGS = 3  # a failed step is retried as 2, then 4, then 8 sub-steps
+# What the coarse periodic cycle of a grid-sequenced cold start may keep (MB).  Measured, cold
+# 129-node cycle (the coarse stage of a 257-node run), loaded machine: peak resident memory
+# 1.52 GB and 143 s with 768 MB, 1.91 GB and 123 s with the default 1536 MB.
+COARSE_MEMORY_BUDGET_MB = 768.0
 
 StepCallback = Callable[[int, int, SteadyResult], None]
 GapFunction = Callable[[float], FloatArray]
@@ -215,7 +219,8 @@ class CycleSolver:
         next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes 50-75 % of the
         time, measured); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
         0.12 GB at 65, 0.97 GB at 129), off above (about 8 GB at 257).  The memory is cleared at
-        the start of every :meth:`run`.
+        the start of every :meth:`run`.  The coarse cycle of a grid-sequenced cold start keeps at
+        most ``COARSE_MEMORY_BUDGET_MB`` (768 MB), which bounds the peak of a 257-node cold start.
     """
 
     def __init__(
@@ -408,6 +413,7 @@ class CycleSolver:
             load_tolerance=None,
             max_step_iterations=None,
             gap=None if fine_gap is None else (lambda t: np.asarray(fine_gap(t))[::2, ::2]),
+            memory_budget_mb=COARSE_MEMORY_BUDGET_MB,
         )
         log.info("cold start on %d nodes: first the periodic cycle on %d nodes", self.grid.n, coarse.grid.n)
         return coarse.run()

@@ -256,6 +256,27 @@ def test_the_default_memory_is_off_above_the_grid_limit(
     assert asked.memory.budget_bytes == 10_000_000
 
 
+def test_the_coarse_cycle_of_a_cold_start_keeps_at_most_the_coarse_budget(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A 257-node cold start's peak is its 129-node coarse cycle: that cycle keeps at most
+    COARSE_MEMORY_BUDGET_MB (768 MB; 1.52 against 1.91 GB peak with the default 1536 MB)."""
+    import hipwear.transient as transient
+
+    budgets: list[tuple[int, int]] = []
+
+    def record(self: CycleSolver, *args: object, **kwargs: object) -> str:
+        budgets.append((self.grid.n, self.memory.budget_bytes))
+        return "coarse cycle"
+
+    monkeypatch.setattr(transient.CycleSolver, "run", record)
+    fine = CycleSolver(_params(129), load_profile("prosim"), STEPS)
+    assert fine.memory.budget_bytes == int(transient.MEMORY_BUDGET_MB * 1e6)
+    assert fine._coarse_cycle() == "coarse cycle"
+    assert budgets == [(65, int(transient.COARSE_MEMORY_BUDGET_MB * 1e6))]
+    assert transient.COARSE_MEMORY_BUDGET_MB < transient.MEMORY_BUDGET_MB
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
