@@ -433,7 +433,8 @@ class ElasticKernel:
         precomputed.  The 2-D transforms are done one axis at a time and pruned: the forward
         row transforms run over the n pressure rows only (the padding rows are zero), the
         inverse row transforms over the n rows that are kept.  Same result as the full
-        ``rfft2``/``irfft2`` pair to rounding (5e-16 relative), 1.4-2.4x faster at 65-513 nodes.
+        ``rfft2``/``irfft2`` pair to rounding (5e-16 relative), 1.5-1.8x faster per call at
+        65-513 nodes (idle machine).
 
         Parameters
         ----------

@@ -175,9 +175,9 @@ def plot_wear_curves(
         head = np.concatenate([[0.0], ds["volume_head"].values])
         ax_v.plot(x0, head, "--", color=line.get_color(), label=f"{label} head")
         if against == "kwn":
-            for name, style in (("max_depth_cup", "-"), ("max_depth_head", "--")):
-                depth = np.concatenate([[0.0], ds[name].values])
-                ax_r.plot(x0, depth, style, color=line.get_color(), label=f"{label} {name[10:]}")
+            for surface, style in (("cup", "-"), ("head", "--")):
+                depth = np.concatenate([[0.0], ds[f"max_depth_{surface}"].values])
+                ax_r.plot(x0, depth, style, color=line.get_color(), label=f"{label} {surface}")
             continue
         rates = wear_rates_per_mc(ds["cycles"].values, ds["volume_cup"].values)
         if rates:
