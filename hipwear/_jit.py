@@ -14,7 +14,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 
-__all__ = ["jit"]
+__all__ = ["jit", "jit_inline"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -25,3 +25,8 @@ def jit(func: F) -> F:
     """Compile ``func`` in nopython mode with hipwear's standard options."""
     # A numba Dispatcher is called like ``func``: keep its signature for the type checker.
     return cast(F, numba.njit(cache=True, nogil=True, fastmath=_SAFE_FASTMATH)(func))
+
+
+def jit_inline(func: F) -> F:
+    """As :func:`jit`, and inlined into every jitted caller at numba-IR level (small hot helpers)."""
+    return cast(F, numba.njit(cache=True, nogil=True, fastmath=_SAFE_FASTMATH, inline="always")(func))

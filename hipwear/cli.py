@@ -61,6 +61,7 @@ _FLAG_OF_PARAMETER = {
     "grid": "--grid",
     "kernel": "--kernel",
     "wedge_scheme": "--wedge",
+    "solver": "--solver",
     "load": "--load",
     "omega": "--omega",
     "n_steps": "--steps",
@@ -196,6 +197,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="{" + ",".join(_choices_of(Numerics, "wedge_scheme")) + "}",
         help="upwinding of the wedge term (default: first_order, the reference discretisation)",
     )
+    steady.add_argument(
+        "--solver",
+        default=None,
+        metavar="{" + ",".join(_choices_of(Numerics, "solver")) + "}",
+        help="steady solver: semismooth Newton, FAS multigrid, or auto (default: multigrid from 257 nodes)",
+    )
     steady.set_defaults(handler=_run_steady)
 
     dry = subparsers.add_parser(
@@ -281,6 +288,7 @@ def _bearing(args: argparse.Namespace) -> HipParams:
             ("grid", args.grid),
             ("kernel", args.kernel),
             ("wedge_scheme", getattr(args, "wedge", None)),
+            ("solver", getattr(args, "solver", None)),
         )
         if value is not None
     }
@@ -337,7 +345,7 @@ def _steady_summary(args: argparse.Namespace, params: HipParams, data: dict[str,
         f"hipwear steady: {args.preset}, head {g.head_diameter:g} mm, "
         f"clearance {g.diametral_clearance:g} um, load {args.load:g} N, omega {args.omega:g} rad/s",
         f"  kernel {n.kernel}, grid {n.grid}, inclination {g.inclination:g} deg, "
-        f"floor {'on' if n.floor else 'off'}, wedge {n.wedge_scheme}",
+        f"floor {'on' if n.floor else 'off'}, wedge {n.wedge_scheme}, solver {n.solver}",
         f"  minimum film     h_min = {_fmt(data.get('h_min_nm'), '.2f')} nm",
         f"  central film     h_c   = {_fmt(data.get('h_central_nm'), '.2f')} nm",
         f"  peak pressure    p_max = {_fmt(data.get('p_max_MPa'), '.2f')} MPa",

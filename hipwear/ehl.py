@@ -58,6 +58,14 @@ log = logging.getLogger(__name__)
 FLUID, CAVITATED, FLOOR = 0, 1, 2
 
 SEQUENCE_ABOVE = 65  # cold starts on finer grids begin on the next coarser grid
+# the multigrid's cold start solves the next coarser grid to this residual only (measured at 257
+# nodes: a 129-node start at 1e-3 or at 1e-8 leaves the same 12 fine V-cycles; 0.73 s against 2.04 s)
+_FMG_START_TOLERANCE = 1e-3
+# Numerics.solver = "auto" uses the multigrid from this grid on (measured, Head 28 cold starts in one
+# process: 129 nodes 1.5 s multigrid against 1.2 s Newton; 257 nodes 3.1 against 4.9-5.1 s; 513
+# nodes 14.8 against 40.7 s, the machine loaded)
+AUTO_MULTIGRID_FROM = 257
+_MULTIGRID_FLOOR_FRACTION = 0.5  # above this share of the load on the floor (coarse start): Newton
 _START_SPEED_FACTOR = 10.0  # cold start at 10x eta*omega (film ~4.5x thicker)
 _SPEED_STEP = 3.0  # continuation step in eta*omega, refined on failure
 _MIN_SPEED_STEP = 1.02  # below this step a failure means the branch ends (fold)
@@ -100,6 +108,8 @@ class SteadyResult:
     iterations, work_units : int
         Newton iterations; work units = fine-grid operator applications (residuals plus
         Jacobian-vector products, each one FFT deformation).
+    multigrid_cycles : int
+        FAS V-cycles on the final grid (``Numerics.solver = "multigrid"``; 0 with Newton).
     seconds : float
         Solve time (kernel construction and compilation excluded).
     """
@@ -122,6 +132,7 @@ class SteadyResult:
     kernel: str
     n_floor_nodes: int
     history: tuple[float, ...] = ()
+    multigrid_cycles: int = 0
 
     def to_json_dict(self) -> dict[str, Any]:
         """Return the CLI's JSON record (keys are part of the contract, issue 2)."""
@@ -135,6 +146,7 @@ class SteadyResult:
             "work_units": self.work_units,
             "seconds": self.seconds,
             "iterations": self.iterations,
+            "multigrid_cycles": self.multigrid_cycles,
             "converged": self.converged,
             "floor_fraction": self.floor_fraction,
             "n_floor_nodes": self.n_floor_nodes,
@@ -279,6 +291,8 @@ class SteadyProblem:
         self.rigid_shape = np.ascontiguousarray(self.grid.r_hat.reshape(3, -1).T)  # (n*n, 3)
         self.load_rows = self.grid.weights.ravel()[None, :] * self.grid.r_hat.reshape(3, -1)  # (3, n*n)
         self.extra_film: FloatArray = np.zeros(self.grid.shape)
+        # FAS right-hand side of the Reynolds rows (the multigrid's coarse problems; None: 0)
+        self.reynolds_rhs: FloatArray | None = None
         self.memory: SolveMemory | None = None
         self.memory_key: Any = None
 
@@ -388,6 +402,8 @@ class _NewtonSolver:
         if film is None:
             film = prob.film(pressure, ecc)
         res = prob.operator.residual(pressure, film, prob.film_old)
+        if prob.reynolds_rhs is not None:
+            res -= prob.reynolds_rhs
         self.work += 1
         return self._score(pressure, ecc, film, res, sigma)
 
@@ -1024,7 +1040,13 @@ def solve_steady(
     prob = problem
     t0 = time.perf_counter()
     solver = _NewtonSolver(prob)
-    if initial is not None:
+    cycles = 0
+    if _use_multigrid(prob):
+        start = initial if initial is not None else _coarse_solution(prob, _FMG_START_TOLERANCE)
+        if initial is None:
+            solver.work += int(start.work_units * ((start.grid.n - 1) / (prob.grid.n - 1)) ** 2)
+        it, converged, iterations, cycles, reached = _multigrid(prob, solver, start)
+    elif initial is not None:
         pressure, ecc = _prolong(initial, prob)
         it, converged, _, iterations = _newton(prob, pressure, ecc, **_newton_options(prob, solver))
         reached = 1.0
@@ -1047,7 +1069,9 @@ def solve_steady(
         it, converged, _, iterations, reached = _continuation(prob, solver)
     seconds = time.perf_counter() - t0
     reduction = it.merit / solver.reference_merit()
-    result = _to_result(prob, it, converged, reduction, iterations, solver.work, seconds, solver.history)
+    result = _to_result(
+        prob, it, converged, reduction, iterations, solver.work, seconds, solver.history, cycles
+    )
     h_min = float(it.film[1:-1, 1:-1].min())
     h_target = _hamrock_dowson_central(prob) / prob.clearance
     if not prob.floor and (h_min <= 0.0 or (not converged and h_min < 0.1 * h_target)):
@@ -1069,6 +1093,71 @@ def solve_steady(
             result,
         )
     return result
+
+
+def _use_multigrid(prob: SteadyProblem) -> bool:
+    """Return whether the FAS multigrid solves ``prob`` (asked for, steady, 2**k + 1 above 65 nodes)."""
+    from .multigrid import COARSEST
+
+    n = prob.grid.n
+    choice = prob.params.numerics.solver
+    return (
+        (choice == "multigrid" or (choice == "auto" and n >= AUTO_MULTIGRID_FROM))
+        and prob.operator.time_step is None
+        and n > COARSEST
+        and (n - 1) & (n - 2) == 0
+        and prob.reynolds_rhs is None
+    )
+
+
+def _multigrid(
+    prob: SteadyProblem, solver: _NewtonSolver, start: SteadyResult
+) -> tuple[_Iterate, bool, int, int, float]:
+    """FAS V-cycles from ``start`` (any grid), then Newton from the best cycle if they stall.
+
+    Returns (iterate, converged, Newton iterations, cycles, reached speed factor).
+    """
+    from .multigrid import FASMultigrid
+
+    pressure, ecc = _prolong(start, prob)
+    options = _newton_options(prob, solver)
+    if start.floor_fraction > _MULTIGRID_FLOOR_FRACTION:
+        # mostly boundary film: a first-kind integral equation over the contact (as dry contact),
+        # which the point smoother does not reduce (measured at 257 nodes, 1000 N, 0.5 rad/s, 94 %
+        # of the load on 1530 floor nodes: the cycles stall at 0.45 and Newton needs 10 iterations
+        # after them, 15.8 s against 8.5 s for Newton alone)
+        it, converged, _, iterations = _newton(prob, pressure, ecc, **options)
+        reached = 1.0
+        if not converged:
+            it, converged, _, k, reached = _continuation(prob, solver)
+            iterations += k
+        return it, converged, iterations, 0, reached
+    outcome = FASMultigrid(prob).solve(
+        pressure, ecc, tol=options["tol"], load_tol=options["load_tol"], max_cycles=options["max_iter"]
+    )
+    solver.work += round(outcome.work_units)
+    m0, best = outcome.merits[0], min(outcome.merits)
+    history = [m / m0 for m in outcome.merits]
+    log.info("FAS multigrid %s after %d cycles (merit %.2e)", outcome.reason, outcome.cycles, best)
+    reached = 1.0
+    if outcome.converged:
+        film = prob.film(outcome.pressure, outcome.ecc)
+        sigma = _row_scaling(prob, outcome.pressure, film, solver)
+        solver.history = history
+        return (
+            solver.evaluate(outcome.pressure, outcome.ecc, sigma, film=film),
+            True,
+            0,
+            outcome.cycles,
+            reached,
+        )
+    it, converged, _, iterations = _newton(prob, outcome.pressure, outcome.ecc, **options)
+    # Newton's history is over its own start (the best cycle): rescale to the cycles' start
+    solver.history = history + [h * best / m0 for h in solver.history[1:]]
+    if not converged:
+        it, converged, _, k, reached = _continuation(prob, solver)
+        iterations += k
+    return it, converged, iterations, outcome.cycles, reached
 
 
 def _newton_options(prob: SteadyProblem, solver: _NewtonSolver) -> dict[str, Any]:
@@ -1123,14 +1212,18 @@ def _continuation(prob: SteadyProblem, solver: _NewtonSolver) -> tuple[_Iterate,
     return it, converged, merit0, iterations, reached
 
 
-def _coarse_solution(prob: SteadyProblem) -> SteadyResult:
+def _coarse_solution(prob: SteadyProblem, tolerance: float | None = None) -> SteadyResult:
     """Solve the same problem on the grid with half the intervals, floor on (grid sequencing).
 
     The floor keeps the coarse problem solvable where its branch would end (model.md 11 item 2;
     the fold moves to lower speeds on finer grids); the fine level then removes it if asked.
+    ``tolerance`` overrides ``Numerics.tolerance`` of the coarse solve (the multigrid's full
+    multigrid start: the coarse solution only has to be accurate to its discretisation error).
     """
     params = HipParams.from_dict(prob.params.to_dict())
     params.numerics.floor = True
+    if tolerance is not None:
+        params.numerics.tolerance = max(tolerance, params.numerics.tolerance)
     coarse = SteadyProblem(params, prob.load, prob.omega, grid_nodes=(prob.grid.n - 1) // 2 + 1)
     coarse.extra_film = _restrict(prob.extra_film)
     return solve_steady(params, problem=coarse)
@@ -1183,6 +1276,7 @@ def _to_result(
     work: int,
     seconds: float,
     history: list[float],
+    cycles: int = 0,
 ) -> SteadyResult:
     c = prob.clearance
     pressure = it.pressure * prob.p_scale
@@ -1220,4 +1314,5 @@ def _to_result(
         kernel=prob.kernel_name,
         n_floor_nodes=int(floor_mask.sum()),
         history=tuple(history),
+        multigrid_cycles=cycles,
     )

@@ -306,6 +306,16 @@ class Numerics(ParamsBase):
             "reference solutions, model.md 10.7), minmod-limited second order, or unlimited second order."
         ),
     )
+    solver: param.Selector[str] = param.Selector(
+        default="auto",
+        objects=["auto", "newton", "multigrid"],
+        doc=(
+            "Steady solver: semismooth Newton-GMRES, or FAS multigrid V-cycles (hipwear.multigrid) "
+            "down to 65 nodes, finished by Newton if the cycles stall (grids above 65 nodes; mostly "
+            "floored contacts go to Newton). auto: multigrid from 257 nodes, Newton below (faster "
+            "at 129). Time steps of the gait cycle always use Newton."
+        ),
+    )
     floor = param.Boolean(True, doc="Use the boundary-film floor h_0 (model.md section 2, paper Eq. 11).")
     floor_thickness = param.Number(20.0, bounds=(0.1, 1000.0), doc="Boundary-film floor h_0 (nm).")
     tolerance = param.Number(

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_inline
 
 
-@jit
+@jit_inline
 def _face_mobilities(H, sf, i, j):
     """Return the Poiseuille face coefficients (xe, xw, zn, zs) at interior node (i, j).
 
@@ -63,7 +63,7 @@ def residual(P, H, Ho, sc, sf, ft, gp, dth, dph, kw, ks, so, out):
             out[i, j] = lap - wedge - sq
 
 
-@jit
+@jit_inline
 def _limited(hu, huu, hd, so):
     """Return (face value, d/dH_up, d/dH_upup, d/dH_down) of a second-order upwind face.
 
@@ -84,7 +84,7 @@ def _limited(hu, huu, hd, so):
     return hu + 0.5 * b, 0.5, 0.0, 0.5
 
 
-@jit
+@jit_inline
 def _theta_face(H, i, j, u, so, n0):
     """Flux u * H_face at the theta face between nodes i and i+1."""
     if u >= 0.0:
@@ -96,7 +96,7 @@ def _theta_face(H, i, j, u, so, n0):
     return u * H[i + 1, j]
 
 
-@jit
+@jit_inline
 def _phi_face(H, i, j, u, so, n1):
     """Flux u * H_face at the phi face between nodes j and j+1."""
     if u >= 0.0:

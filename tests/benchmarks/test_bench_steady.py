@@ -4,6 +4,7 @@ Run with ``pytest tests/benchmarks --benchmark-only``.  Kernels are prebuilt and
 (a 33-node solve runs first), so the figures are solve time only, as ``hipwear steady`` reports.
 Head 28, 3000 N, 2 rad/s, layered kernel, 45 deg inclination, floor on (the CLI defaults).
 Grids above 129 nodes use the semi-system preconditioner (no dense contact block), 513 included.
+Each grid runs with both steady solvers (``Numerics.solver``: Newton and the FAS multigrid).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from hipwear.ehl import SteadyProblem, solve_steady
 from hipwear.presets import get_preset
 
 
-def _problem(grid: int) -> SteadyProblem:
+def _problem(grid: int, solver: str = "newton") -> SteadyProblem:
     params = get_preset("head28")
     params.numerics.grid = grid
+    params.numerics.solver = solver
     return SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
 
 
@@ -27,10 +29,11 @@ def _warm_numba() -> None:
     solve_steady(warm.params, problem=warm)
 
 
+@pytest.mark.parametrize("solver", ["newton", "multigrid"])
 @pytest.mark.parametrize("grid", [129, 257, 513])
-def test_bench_steady_cold_start(benchmark: pytest.FixtureRequest, grid: int) -> None:
-    """Cold-start steady solve (grid sequencing from coarser grids included)."""
-    problem = _problem(grid)
+def test_bench_steady_cold_start(benchmark: pytest.FixtureRequest, grid: int, solver: str) -> None:
+    """Cold-start steady solve (grid sequencing, or the multigrid's coarse start, included)."""
+    problem = _problem(grid, solver)
 
     def run() -> object:
         return solve_steady(problem.params, problem=problem)
@@ -38,5 +41,6 @@ def test_bench_steady_cold_start(benchmark: pytest.FixtureRequest, grid: int) ->
     result = benchmark.pedantic(run, rounds=1 if grid > 129 else 3, iterations=1)
     benchmark.extra_info["work_units"] = result.work_units
     benchmark.extra_info["iterations"] = result.iterations
+    benchmark.extra_info["multigrid_cycles"] = result.multigrid_cycles
     benchmark.extra_info["h_central_nm"] = result.h_central_m * 1e9
     assert result.converged

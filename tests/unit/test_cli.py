@@ -119,7 +119,7 @@ def test_steady_flags_reach_the_parameters(solver: FakeSolver, capsys: pytest.Ca
     argv = [
         "steady", "--preset", "head28", "--load", "2000", "--omega", "-1.5", "--kernel", "halfspace",
         "--grid", "65", "--inclination", "0", "--no-floor", "--head-diameter", "36", "--clearance", "50",
-        "--wedge", "first_order", "--json",
+        "--wedge", "first_order", "--solver", "multigrid", "--json",
     ]  # fmt: skip
     code, _, err = run(capsys, *argv)
     assert code == 0, err
@@ -127,6 +127,7 @@ def test_steady_flags_reach_the_parameters(solver: FakeSolver, capsys: pytest.Ca
     g, n = params.geometry, params.numerics
     assert (g.head_diameter, g.diametral_clearance, g.inclination) == (36.0, 50.0, 0.0)
     assert (n.kernel, n.grid, n.floor, n.wedge_scheme) == ("halfspace", 65, False, "first_order")
+    assert n.solver == "multigrid"
     assert (point.load, point.omega) == (2000.0, -1.5)
     assert params.material.to_dict() == hipwear.get_preset("head28").material.to_dict()
 
@@ -201,6 +202,7 @@ BAD_INPUT = [
         ["steady", "--wedge", "third_order"],
         ["--wedge", "wedge_scheme", "first_order, second_order_limited, second_order"],
     ),
+    (["steady", "--solver", "fas"], ["--solver", "solver", "auto, newton, multigrid"]),
     (["steady", "--load", "nan", "--json"], ["load", "1 to 20000 N"]),
     (["dry", "--load", "nan"], ["load", "1 to 20000 N"]),
     (["dry", "--kernel", "fem"], ["kernel", "layered, halfspace"]),
