@@ -1042,7 +1042,7 @@ def solve_steady(
     solver = _NewtonSolver(prob)
     cycles = 0
     if _use_multigrid(prob):
-        start = initial if initial is not None else _coarse_solution(prob, _FMG_START_TOLERANCE)
+        start = initial if initial is not None else _coarse_solution(prob, _FMG_START_TOLERANCE, "multigrid")
         if initial is None:
             solver.work += int(start.work_units * ((start.grid.n - 1) / (prob.grid.n - 1)) ** 2)
         it, converged, iterations, cycles, reached = _multigrid(prob, solver, start)
@@ -1212,18 +1212,23 @@ def _continuation(prob: SteadyProblem, solver: _NewtonSolver) -> tuple[_Iterate,
     return it, converged, merit0, iterations, reached
 
 
-def _coarse_solution(prob: SteadyProblem, tolerance: float | None = None) -> SteadyResult:
+def _coarse_solution(
+    prob: SteadyProblem, tolerance: float | None = None, solver: str | None = None
+) -> SteadyResult:
     """Solve the same problem on the grid with half the intervals, floor on (grid sequencing).
 
     The floor keeps the coarse problem solvable where its branch would end (model.md 11 item 2;
     the fold moves to lower speeds on finer grids); the fine level then removes it if asked.
-    ``tolerance`` overrides ``Numerics.tolerance`` of the coarse solve (the multigrid's full
-    multigrid start: the coarse solution only has to be accurate to its discretisation error).
+    ``tolerance`` overrides ``Numerics.tolerance`` of the coarse solve and ``solver`` its
+    ``Numerics.solver`` (the multigrid's full-multigrid start: the coarse solution only has to be
+    accurate to its discretisation error, and the cycles reach that fastest).
     """
     params = HipParams.from_dict(prob.params.to_dict())
     params.numerics.floor = True
     if tolerance is not None:
         params.numerics.tolerance = max(tolerance, params.numerics.tolerance)
+    if solver is not None:
+        params.numerics.solver = solver
     coarse = SteadyProblem(params, prob.load, prob.omega, grid_nodes=(prob.grid.n - 1) // 2 + 1)
     coarse.extra_film = _restrict(prob.extra_film)
     return solve_steady(params, problem=coarse)

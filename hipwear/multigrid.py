@@ -60,7 +60,7 @@ _PRE, _POST = 2, 2  # smoothing sweeps before and after the coarse-grid correcti
 _PRE_COARSE, _POST_COARSE = 2, 2  # ... on the coarser grids
 _COARSE_NEWTON = 1  # Newton iterations on the coarsest grid per cycle (more: the same factors, slower)
 _COARSE_REDUCTION = 1e-3  # ... stopped once its merit fell by this factor
-_FLOOR_PROJECTION = True
+_FLOOR_PROJECTION_COARSE = False  # the exact floor solve on the coarser grids too
 _FLOOR_PROJECTION_MAX = 1500  # larger floor sets: a dense solve costs more than a cycle; skipped
 _STALL = 0.8  # a cycle that reduces the merit by less than this factor twice in a row: stalled
 
@@ -146,6 +146,7 @@ class _Level:
         )
         self.rhs = np.zeros((n, n))
         self.work = 0.0
+        self.project_floor = True
 
     def coefficients(
         self,
@@ -213,7 +214,7 @@ class _Level:
                 nodes,
                 _BAND_SWEEPS,
             )
-        if prob.floor and _FLOOR_PROJECTION:
+        if prob.floor and self.project_floor:
             self.floor_projection(pressure, ecc)
 
     def floor_projection(self, pressure: FloatArray, ecc: FloatArray) -> None:
@@ -293,6 +294,7 @@ class FASMultigrid:
                 time_step=problem.operator.time_step,
             )
             self.levels.append(_Level(coarse))
+            self.levels[-1].project_floor = _FLOOR_PROJECTION_COARSE
 
     # -- one V-cycle --------------------------------------------------------------------
     def _sync(self) -> None:
