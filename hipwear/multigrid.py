@@ -6,10 +6,11 @@ Full approximation scheme (Brandt 1977; Venner & Lubrecht 2000) on the cup grids
 * **Smoother** (:mod:`hipwear._kernels.relax`): projected Gauss-Seidel on the semi-system (the
   Reynolds residual's derivative includes the elastic film change of the node's own pressure),
   under-relaxed where the wedge-elastic term outweighs the Poiseuille term (model.md 11 item 1),
-  with the floor and cavitation as projections; sweeps alternate in theta; the film is
-  recomputed by FFT after every sweep; then extra sweeps over a band of the cavitation boundary,
-  where the pressure drops from a third of p_max to 0 within one cell and the error the coarse
-  grid cannot represent sits.
+  with the floor and cavitation as projections; 2 + 2 sweeps per grid, alternating in theta; the
+  film is recomputed by FFT before every sweep; then extra sweeps over a band of the cavitation
+  boundary, where the pressure drops from a third of p_max to 0 within one cell and the error the
+  coarse grid cannot represent sits; on the finest grid, an exact solve that puts the
+  boundary-film nodes back on the floor (:meth:`_Level.floor_projection`).
 * **Coarse problem**: the coarser grid's own operator and elastic kernel, right-hand side
   f_c = r_c(I P) + R d (I injection, R full weighting, d the defect of the Reynolds rows of the
   *fluid* nodes only: cavitated and boundary-film nodes carry no Reynolds defect); the film of the
@@ -20,9 +21,9 @@ Full approximation scheme (Brandt 1977; Venner & Lubrecht 2000) on the cup grids
   merit (:mod:`hipwear.ehl`): the argmin of P, (H - h0)/D00 and -sigma (r - f).  With a tolerance
   test on the film instead, a floor node whose film sits a little above h0 after a sweep passes its
   (large) Reynolds residual to the coarse grid, and the cycle stalls near 1e-3 (measured at 129).
-* **Coarsest grid**: the semismooth Newton solver of :mod:`hipwear.ehl` on the FAS problem (a few
-  iterations, the load balance and the eccentricity X included): X is moved only there, as in
-  Venner's force-balance treatment, and the fine grids take its value.
+* **Coarsest grid**: one iteration per cycle of the semismooth Newton solver of
+  :mod:`hipwear.ehl` on the FAS problem (the load balance and the eccentricity X included): X is
+  moved only there, as in Venner's force-balance treatment, and the fine grids take its value.
 * **Correction**: P += bilinear prolongation of (P_c - I P), projected to P >= 0.
 
 Convergence is measured by the merit of the Newton solver (scaled complementarity residual and
