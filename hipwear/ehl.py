@@ -1048,23 +1048,14 @@ def solve_steady(
         it, converged, iterations, cycles, reached = _multigrid(prob, solver, start)
     elif initial is not None:
         pressure, ecc = _prolong(initial, prob)
-        it, converged, _, iterations = _newton(prob, pressure, ecc, **_newton_options(prob, solver))
-        reached = 1.0
-        if not converged:
-            it, converged, _, k, reached = _continuation(prob, solver)
-            iterations += k
+        it, converged, iterations, reached = _newton_then_continuation(prob, solver, pressure, ecc)
     elif prob.grid.n > SEQUENCE_ABOVE:
         coarse = _coarse_solution(prob)
         pressure, ecc = _prolong(coarse, prob)
-        it, converged, _, iterations = _newton(prob, pressure, ecc, **_newton_options(prob, solver))
         solver.work += int(coarse.work_units * ((coarse.grid.n - 1) / (prob.grid.n - 1)) ** 2)
-        reached = 1.0
-        if not converged:
-            log.info(
-                "grid sequencing from %d nodes failed; continuation on %d nodes", coarse.grid.n, prob.grid.n
-            )
-            it, converged, _, k, reached = _continuation(prob, solver)
-            iterations += k
+        it, converged, iterations, reached = _newton_then_continuation(
+            prob, solver, pressure, ecc, f"the {coarse.grid.n}-node solution (grid sequencing)"
+        )
     else:
         it, converged, _, iterations, reached = _continuation(prob, solver)
     seconds = time.perf_counter() - t0
@@ -1093,6 +1084,26 @@ def solve_steady(
             result,
         )
     return result
+
+
+def _newton_then_continuation(
+    prob: SteadyProblem,
+    solver: _NewtonSolver,
+    pressure: FloatArray,
+    ecc: FloatArray,
+    start: str = "the start",
+) -> tuple[_Iterate, bool, int, float]:
+    """Newton from (P, X); where it fails, continuation in eta*omega from a cold start.
+
+    Returns (iterate, converged, Newton iterations of both, reached speed factor).
+    """
+    it, converged, _, iterations = _newton(prob, pressure, ecc, **_newton_options(prob, solver))
+    reached = 1.0
+    if not converged:
+        log.info("Newton from %s failed; continuation on %d nodes", start, prob.grid.n)
+        it, converged, _, k, reached = _continuation(prob, solver)
+        iterations += k
+    return it, converged, iterations, reached
 
 
 def _use_multigrid(prob: SteadyProblem) -> bool:
@@ -1126,11 +1137,7 @@ def _multigrid(
         # which the point smoother does not reduce (measured at 257 nodes, 1000 N, 0.5 rad/s, 94 %
         # of the load on 1530 floor nodes: the cycles stall at 0.45 and Newton needs 10 iterations
         # after them, 15.8 s against 8.5 s for Newton alone)
-        it, converged, _, iterations = _newton(prob, pressure, ecc, **options)
-        reached = 1.0
-        if not converged:
-            it, converged, _, k, reached = _continuation(prob, solver)
-            iterations += k
+        it, converged, iterations, reached = _newton_then_continuation(prob, solver, pressure, ecc)
         return it, converged, iterations, 0, reached
     outcome = FASMultigrid(prob).solve(
         pressure, ecc, tol=options["tol"], load_tol=options["load_tol"], max_cycles=options["max_iter"]

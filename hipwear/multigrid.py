@@ -181,39 +181,18 @@ class _Level:
         missing, a 257-node solve took 16 cycles instead of 12).
         """
         prob = self.prob
-        coef = self.coefficients()
+        # the kernels' arguments after (P, H, H_old, f): operator, kernel window, floor
+        model = (*self.coefficients(), self.kernel_window, _WINDOW, prob.h0, prob.floor)
         for k in range(sweeps):
             if k > 0 or film is None:
                 film = self.film(pressure, ecc)
-            kern.relax_sweep(
-                pressure,
-                film,
-                self.old_film(film),
-                self.rhs,
-                *coef,
-                self.kernel_window,
-                _WINDOW,
-                prob.h0,
-                prob.floor,
-                _OMEGA_LOW,
-                (k % 2 == 0) == first_forward,
-            )
+            forward = (k % 2 == 0) == first_forward
+            kern.relax_sweep(pressure, film, self.old_film(film), self.rhs, *model, _OMEGA_LOW, forward)
         nodes = self._boundary_band(pressure)
         if nodes.size:
             film = self.film(pressure, ecc)
             kern.relax_nodes(
-                pressure,
-                film,
-                self.old_film(film),
-                self.rhs,
-                *coef,
-                self.kernel_window,
-                _WINDOW,
-                prob.h0,
-                prob.floor,
-                _BAND_OMEGA,
-                nodes,
-                _BAND_SWEEPS,
+                pressure, film, self.old_film(film), self.rhs, *model, _BAND_OMEGA, nodes, _BAND_SWEEPS
             )
         if prob.floor and self.project_floor:
             self.floor_projection(pressure, ecc)
