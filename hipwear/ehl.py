@@ -415,17 +415,7 @@ class _NewtonSolver:
         self, pressure: FloatArray, ecc: FloatArray, film: FloatArray, res: FloatArray, sigma: FloatArray
     ) -> _Iterate:
         prob = self.prob
-        flat_p = pressure.ravel()[self.interior]
-        flat_r = res.ravel()[self.interior]
-        flat_h = film.ravel()[self.interior]
-        cands = [flat_p, -sigma * flat_r]
-        if prob.floor:
-            cands.append((flat_h - prob.h0) / prob.d00)
-        stack = np.vstack(cands)
-        kind = np.argmin(stack, axis=0)
-        # argmin order: 0 -> P (cavitated), 1 -> r (fluid), 2 -> H (floor)
-        kind_mapped = np.choose(kind, [CAVITATED, FLUID, FLOOR][: len(cands)])
-        phi = np.min(stack, axis=0)
+        kind_mapped, phi = node_kinds(prob, pressure, film, res, sigma)
         load_err = (prob.load_of(pressure) - prob.w_target) / np.linalg.norm(prob.w_target)
         pscale = self.pressure_scale
         merit = math.sqrt(float(np.sum((phi / pscale) ** 2)) + float(np.sum(load_err**2)))
@@ -712,7 +702,7 @@ class _NewtonSolver:
                     _hamrock_dowson_central(prob) / prob.clearance, 2.0 * prob.h0 if prob.floor else 0.0
                 )
                 pressure, ecc = _hertz_start(prob, h_target)
-                sigma = _row_scaling(prob, pressure, prob.film(pressure, ecc), self)
+                sigma = _row_scaling(prob, pressure, prob.film(pressure, ecc))
                 self._reference = self.evaluate(pressure, ecc, sigma).merit
             finally:
                 prob.operator.wedge_factor = factor
@@ -926,7 +916,7 @@ def _newton(
     interior_mask = np.zeros((n, n), dtype=bool)
     interior_mask[1:-1, 1:-1] = True
     film = prob.film(pressure, ecc)
-    sigma = _row_scaling(prob, pressure, film, solver)
+    sigma = _row_scaling(prob, pressure, film)
     it = solver.evaluate(pressure, ecc, sigma, film=film)
     merit0 = it.merit
     solver.history = [1.0]
@@ -957,7 +947,7 @@ def _newton(
         if best is None:
             return it, False, merit0, k
         it = best
-        sigma = _row_scaling(prob, it.pressure, it.film, solver)
+        sigma = _row_scaling(prob, it.pressure, it.film)
         it = solver.rescore(it, sigma)
         solver.history.append(it.merit / merit0)
         log.debug(
@@ -972,9 +962,27 @@ def _newton(
     return it, False, merit0, max_iter
 
 
-def _row_scaling(
-    prob: SteadyProblem, pressure: FloatArray, film: FloatArray, solver: _NewtonSolver
-) -> FloatArray:
+def node_kinds(
+    prob: SteadyProblem, pressure: FloatArray, film: FloatArray, residual: FloatArray, sigma: FloatArray
+) -> tuple[np.ndarray, FloatArray]:
+    """Return the kind (FLUID, CAVITATED, FLOOR) and complementarity value of each interior node.
+
+    phi = min(P, -sigma r, (H - h0)/D00) (the last only with the floor), model.md 3.2 and 2;
+    the kind is the argmin.  ``residual`` is r (minus any FAS right-hand side), ``sigma`` the row
+    scaling (:func:`_row_scaling`); both full-grid fields but ``sigma`` (interior nodes).  The
+    Newton merit and the multigrid's FAS defect use this one rule.
+    """
+    interior = prob.interior
+    cands = [pressure.ravel()[interior], -sigma * residual.ravel()[interior]]
+    if prob.floor:
+        cands.append((film.ravel()[interior] - prob.h0) / prob.d00)
+    stack = np.vstack(cands)
+    # argmin order: 0 -> P (cavitated), 1 -> r (fluid), 2 -> H (floor)
+    kind = np.choose(np.argmin(stack, axis=0), [CAVITATED, FLUID, FLOOR][: len(cands)])
+    return kind, np.min(stack, axis=0)
+
+
+def _row_scaling(prob: SteadyProblem, pressure: FloatArray, film: FloatArray) -> FloatArray:
     """Return sigma = 1/|dr_ii/dP_ii| including the elastic self-term (model.md 3.3, semi-system)."""
     diag = prob.operator.jacobian_diagonal(pressure, film, prob.interior, prob.d00)
     return 1.0 / np.maximum(np.abs(diag), 1e-300)
@@ -1149,7 +1157,7 @@ def _multigrid(
     reached = 1.0
     if outcome.converged:
         film = prob.film(outcome.pressure, outcome.ecc)
-        sigma = _row_scaling(prob, outcome.pressure, film, solver)
+        sigma = _row_scaling(prob, outcome.pressure, film)
         solver.history = history
         return (
             solver.evaluate(outcome.pressure, outcome.ecc, sigma, film=film),

@@ -43,7 +43,7 @@ from scipy.ndimage import binary_dilation
 
 from ._kernels import relax as kern
 from ._kernels.elastic import gather_influence
-from .ehl import SteadyProblem, _newton, _NewtonSolver, _row_scaling
+from .ehl import FLOOR, FLUID, SteadyProblem, _newton, _NewtonSolver, _row_scaling, node_kinds
 from .errors import InvalidParameterError
 from .grid import FloatArray
 
@@ -162,9 +162,7 @@ class _Level:
         return film if self.prob.film_old is None else self.prob.film_old
 
     def residual(self, pressure: FloatArray, film: FloatArray) -> FloatArray:
-        out = np.empty_like(pressure)
-        self.prob.operator.residual(pressure, film, self.prob.film_old, out=out)
-        return out
+        return self.prob.operator.residual(pressure, film, self.prob.film_old)
 
     def smooth(
         self,
@@ -208,7 +206,7 @@ class _Level:
         prob = self.prob
         film = self.film(pressure, ecc)
         kind, _ = self.kinds_and_dual(pressure, film)
-        nodes = np.flatnonzero(kind.ravel() == 2).astype(np.int64)
+        nodes = np.flatnonzero(kind.ravel() == FLOOR).astype(np.int64)
         if nodes.size == 0 or nodes.size > _FLOOR_PROJECTION_MAX:
             log.debug("floor projection skipped: %d floor nodes", nodes.size)
             return
@@ -227,18 +225,16 @@ class _Level:
         return np.flatnonzero(band.ravel()).astype(np.int64)
 
     def kinds_and_dual(self, pressure: FloatArray, film: FloatArray) -> tuple[np.ndarray, FloatArray]:
-        """Return the merit's node kinds (0 fluid, 1 cavitated, 2 floor; -1 edge) and f - r."""
+        """Return the merit's node kinds (FLUID 0, CAVITATED 1, FLOOR 2; -1 on the edges) and f - r.
+
+        The kinds are :func:`hipwear.ehl.node_kinds` of the residual r - f, the rule of the Newton
+        merit (see the module docstring for why the FAS defect must use that rule).
+        """
         prob = self.prob
         dual = self.rhs - self.residual(pressure, film)
-        diag = np.ones(pressure.size)
-        diag[prob.interior] = prob.operator.jacobian_diagonal(pressure, film, prob.interior, prob.d00)
-        sigma = 1.0 / np.maximum(np.abs(diag.reshape(pressure.shape)), 1e-300)
-        cands = [pressure, sigma * dual]
-        if prob.floor:
-            cands.append((film - prob.h0) / prob.d00)
-        kind = np.choose(np.argmin(np.stack(cands), axis=0), [1, 0, 2][: len(cands)])
-        kind[[0, -1], :] = -1
-        kind[:, [0, -1]] = -1
+        sigma = _row_scaling(prob, pressure, film)
+        kind = np.full(pressure.shape, -1)
+        kind.ravel()[prob.interior] = node_kinds(prob, pressure, film, -dual, sigma)[0]
         return kind, dual
 
 
@@ -299,15 +295,16 @@ class FASMultigrid:
         lev.smooth(pressure, ecc, _PRE if level == 0 else _PRE_COARSE, True, film)
         film = lev.film(pressure, ecc)
         kind, dual = lev.kinds_and_dual(pressure, film)
-        defect = np.where(kind == 0, dual, 0.0)
+        defect = np.where(kind == FLUID, dual, 0.0)
         lc = self.levels[level + 1]
         cp = lc.prob
         p_c0 = np.ascontiguousarray(pressure[::2, ::2])
         if lev.prob.film_old is not None:
             cp.film_old = np.ascontiguousarray(lev.prob.film_old[::2, ::2])
-        cp.extra_film = np.zeros((lc.n, lc.n))
-        cp.extra_film = np.ascontiguousarray(film[::2, ::2]) - lc.film(p_c0, ecc)
         film_c0 = np.ascontiguousarray(film[::2, ::2])
+        # the FAS film offset: the coarse film at I P is the injected fine film
+        lc.work += 1.0
+        cp.extra_film = film_c0 - cp.rigid_film(ecc) - cp.deformation(p_c0)
         lc.rhs = lc.residual(p_c0, film_c0) + restrict_full_weighting(defect)
         cp.w_target = cp.load_of(p_c0) + (lev.prob.w_target - lev.prob.load_of(pressure))
         p_c, ecc = self.cycle(p_c0.copy(), ecc.copy(), level + 1, film_c0.copy())
@@ -324,7 +321,7 @@ class FASMultigrid:
         try:
             solver = _NewtonSolver(prob)
             film = prob.film(pressure, ecc)
-            start = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film, solver), film=film)
+            start = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film), film=film)
             tol = _COARSE_REDUCTION * start.merit / solver.reference_merit()
             it, _, _, _ = _newton(
                 prob, pressure, ecc, tol=tol, load_tol=math.inf, max_iter=_COARSE_NEWTON, solver=solver
@@ -342,7 +339,7 @@ class FASMultigrid:
         if solver is None:
             solver = self._merit_solver = _NewtonSolver(prob)
         film = self.levels[0].film(pressure, ecc)
-        it = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film, solver), film=film)
+        it = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film), film=film)
         return it.merit / solver.reference_merit(), float(np.linalg.norm(it.load_err)), film
 
     def work_units(self) -> float:
