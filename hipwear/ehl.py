@@ -40,7 +40,7 @@ import scipy.sparse.linalg as spl
 from ._kernels.elastic import gather_influence
 from .errors import ConvergenceError, FilmCollapseError, InvalidParameterError
 from .grid import CupGrid, FloatArray
-from .params import HipParams, OperatingPoint
+from .params import HipParams, Numerics, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
 
@@ -244,6 +244,8 @@ class SteadyProblem:
         Time step Dt (s) of a transient step (backward-Euler squeeze term, model.md 3.3); then
         ``film_old`` (dimensionless H of the previous step, same grid) must be set before solving.
         None: steady.
+    wedge_scheme : str, optional
+        Override of ``params.numerics.wedge_scheme`` (the multigrid's coarse grids: first order).
 
     Notes
     -----
@@ -261,9 +263,16 @@ class SteadyProblem:
         kernel: Any = None,
         grid_nodes: int | None = None,
         time_step: float | None = None,
+        wedge_scheme: str | None = None,
     ) -> None:
         geo, num = params.geometry, params.numerics
         self.params = params
+        if wedge_scheme is not None and wedge_scheme not in Numerics.param.wedge_scheme.objects:
+            raise InvalidParameterError(
+                f"wedge_scheme must be one of {', '.join(Numerics.param.wedge_scheme.objects)}, "
+                f"got {wedge_scheme!r}"
+            )
+        self.wedge_scheme = num.wedge_scheme if wedge_scheme is None else wedge_scheme
         self.radius = geo.head_radius_m
         self.clearance = geo.radial_clearance_m
         self.viscosity = params.lubricant.viscosity
@@ -308,7 +317,6 @@ class SteadyProblem:
             raise InvalidParameterError("omega must be a finite angular velocity vector in rad/s")
         if time_step is not None and not (np.isfinite(time_step) and time_step > 0):
             raise InvalidParameterError(f"time_step must be a positive number of seconds, got {time_step!r}")
-        num = self.params.numerics
         self.load = load
         self.omega = omega
         self.w_target = load / self.w_scale
@@ -317,8 +325,8 @@ class SteadyProblem:
             self.grid,
             omega,
             time_step,
-            second_order=num.wedge_scheme != "first_order",
-            limiter=num.wedge_scheme == "second_order_limited",
+            second_order=self.wedge_scheme != "first_order",
+            limiter=self.wedge_scheme == "second_order_limited",
         )
 
     # -- model evaluation -------------------------------------------------------------

@@ -25,6 +25,13 @@ Full approximation scheme (Brandt 1977; Venner & Lubrecht 2000) on the cup grids
   :mod:`hipwear.ehl` on the FAS problem (the load balance and the eccentricity X included): X is
   moved only there, as in Venner's force-balance treatment, and the fine grids take its value.
 * **Correction**: P += bilinear prolongation of (P_c - I P), projected to P >= 0.
+* **Second-order wedge** (``Numerics.wedge_scheme``, finest grid only, model.md 3.3): by defect
+  correction.  The smoother, the defect and the coarse grids use the first-order wedge; before
+  every smoothing step the finest grid's right-hand side is set to r_1(P) - r_2(P), so the
+  cycles converge to the second-order solution (Venner & Lubrecht 2000).  Gauss-Seidel on the
+  second-order faces themselves diverged in the contact (to inf in the first cycle at 257
+  nodes, limited scheme).  The outer defect-correction iteration sets the factor: about 0.5 per
+  cycle (257 nodes: 20 cycles against 11 for the first-order wedge).
 
 Convergence is measured by the merit of the Newton solver (scaled complementarity residual and
 load error, over the cold-start residual), so the two solvers stop on the same criterion.
@@ -46,6 +53,7 @@ from ._kernels.elastic import gather_influence
 from .ehl import FLOOR, FLUID, SteadyProblem, _newton, _NewtonSolver, _row_scaling, node_kinds
 from .errors import InvalidParameterError
 from .grid import FloatArray
+from .reynolds import ReynoldsOperator
 
 __all__ = ["COARSEST", "FASMultigrid", "MultigridOutcome", "prolong_bilinear", "restrict_full_weighting"]
 
@@ -135,10 +143,18 @@ class MultigridOutcome:
 
 
 class _Level:
-    """One grid of the hierarchy: its problem, FAS right-hand side and kernel window."""
+    """One grid of the hierarchy: its problem, FAS right-hand side and kernel window.
 
-    def __init__(self, prob: SteadyProblem) -> None:
+    ``defect_correction`` (the finest grid of a second-order wedge problem): the smoother and the
+    defect use the first-order operator, and :meth:`smooth` sets the right-hand side to
+    r_1(P) - r_2(P) before every smoothing step (see the module docstring).
+    """
+
+    def __init__(self, prob: SteadyProblem, defect_correction: bool = False) -> None:
         self.prob = prob
+        self.defect_correction = defect_correction
+        self.operator: ReynoldsOperator = prob.operator
+        self.sync_operator()
         n = prob.grid.n
         self.n = n
         c = n - 1
@@ -152,7 +168,24 @@ class _Level:
     def coefficients(
         self,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float, float, float, int]:
-        return self.prob.operator._coefficients()
+        return self.operator._coefficients()
+
+    def sync_operator(self) -> None:
+        """Take the problem's operator (first-order copy of it under defect correction)."""
+        op = self.prob.operator
+        if self.defect_correction:
+            self.operator = ReynoldsOperator(
+                op.grid, op.omega, op.time_step, second_order=False, wedge_factor=op.wedge_factor
+            )
+        else:
+            self.operator = op
+
+    def set_defect_correction(self, pressure: FloatArray, film: FloatArray) -> None:
+        """Set the right-hand side r_1(P) - r_2(P) (first- minus second-order residual at P)."""
+        old = self.prob.film_old
+        self.rhs = self.operator.residual(pressure, film, old) - self.prob.operator.residual(
+            pressure, film, old
+        )
 
     def film(self, pressure: FloatArray, ecc: FloatArray) -> FloatArray:
         self.work += 1.0
@@ -162,7 +195,7 @@ class _Level:
         return film if self.prob.film_old is None else self.prob.film_old
 
     def residual(self, pressure: FloatArray, film: FloatArray) -> FloatArray:
-        return self.prob.operator.residual(pressure, film, self.prob.film_old)
+        return self.operator.residual(pressure, film, self.prob.film_old)
 
     def smooth(
         self,
@@ -184,6 +217,8 @@ class _Level:
         for k in range(sweeps):
             if k > 0 or film is None:
                 film = self.film(pressure, ecc)
+            if k == 0 and self.defect_correction:
+                self.set_defect_correction(pressure, film)
             forward = (k % 2 == 0) == first_forward
             kern.relax_sweep(pressure, film, self.old_film(film), self.rhs, *model, _OMEGA_LOW, forward)
         nodes = self._boundary_band(pressure)
@@ -259,7 +294,7 @@ class FASMultigrid:
             )
         self.problem = problem
         self._merit_solver: _NewtonSolver | None = None
-        self.levels = [_Level(problem)]
+        self.levels = [_Level(problem, defect_correction=problem.operator.upwind_order != 0)]
         while n > COARSEST:
             n = (n - 1) // 2 + 1
             coarse = SteadyProblem(
@@ -268,6 +303,7 @@ class FASMultigrid:
                 problem.omega,
                 grid_nodes=n,
                 time_step=problem.operator.time_step,
+                wedge_scheme="first_order",
             )
             self.levels.append(_Level(coarse))
             self.levels[-1].project_floor = _FLOOR_PROJECTION_COARSE
@@ -280,6 +316,8 @@ class FASMultigrid:
             p = lev.prob
             p.set_operating_point(fine.load, fine.omega, fine.operator.time_step)
             p.operator.wedge_factor = fine.operator.wedge_factor
+        for lev in self.levels:
+            lev.sync_operator()
 
     def cycle(
         self, pressure: FloatArray, ecc: FloatArray, level: int = 0, film: FloatArray | None = None

@@ -123,6 +123,39 @@ def test_multigrid_solve_matches_newton_at_129_nodes() -> None:
     assert _solve(129, "newton").to_json_dict()["multigrid_cycles"] == 0
 
 
+def test_second_order_wedge_by_defect_correction_matches_newton() -> None:
+    """A minmod-limited second-order wedge (finest grid) under the cycles: Newton's solution, to 1e-5.
+
+    The smoother and the coarse grids use the first-order wedge; the finest grid's right-hand
+    side r_1(P) - r_2(P) is reset before every smoothing step (defect correction).  Before it the
+    limited scheme's Gauss-Seidel sweeps diverged to inf at 257 nodes in the first cycle.  Head 36,
+    half-space, no floor, 129 nodes (the Head 28 and floored starts go to Newton: mostly floored).
+    The solution of the problem is a fixed point of the cycle (merit stays below 1e-8).
+    """
+    results = {}
+    for solver in ("newton", "multigrid"):
+        params = get_preset("head36")
+        params.numerics.param.update(
+            grid=129, solver=solver, floor=False, kernel="halfspace", wedge_scheme="second_order_limited"
+        )
+        params.geometry.inclination = 0.0
+        results[solver] = solve_steady(params, load=LOAD, omega=OMEGA)
+    newton, mg = results["newton"], results["multigrid"]
+    assert mg.converged and mg.multigrid_cycles > 0 and mg.residual_reduction <= 1e-8
+    assert mg.h_central_m == pytest.approx(newton.h_central_m, rel=1e-5)
+    assert mg.h_min_m == pytest.approx(newton.h_min_m, rel=1e-5)
+    assert mg.p_max_pa == pytest.approx(newton.p_max_pa, rel=1e-5)
+    prob = SteadyProblem(params, LOAD, OMEGA)
+    cycles = FASMultigrid(prob)
+    assert cycles.levels[0].defect_correction and not cycles.levels[1].defect_correction
+    assert cycles.levels[1].prob.operator.upwind_order == 0
+    pressure, ecc = _prolong(newton, prob)
+    before, _, film = cycles.merit(pressure, ecc)
+    pressure, ecc = cycles.cycle(pressure, ecc, 0, film)
+    after, load_error, _ = cycles.merit(pressure, ecc)
+    assert before < 1e-8 and after < 1e-8 and load_error < 1e-8
+
+
 def test_multigrid_needs_a_power_of_two_grid_above_the_coarsest() -> None:
     prob = SteadyProblem(_params(65), LOAD, OMEGA)
     with pytest.raises(InvalidParameterError, match="2\\*\\*k \\+ 1 nodes above 65"):
