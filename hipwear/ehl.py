@@ -37,6 +37,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
+from ._kernels import reynolds as reynolds_kernels
 from ._kernels.elastic import gather_influence
 from .errors import ConvergenceError, FilmCollapseError, InvalidParameterError
 from .grid import CupGrid, FloatArray
@@ -981,13 +982,21 @@ def node_kinds(
     Newton merit and the multigrid's FAS defect use this one rule.
     """
     interior = prob.interior
-    cands = [pressure.ravel()[interior], -sigma * residual.ravel()[interior]]
-    if prob.floor:
-        cands.append((film.ravel()[interior] - prob.h0) / prob.d00)
-    stack = np.vstack(cands)
-    # argmin order: 0 -> P (cavitated), 1 -> r (fluid), 2 -> H (floor)
-    kind = np.choose(np.argmin(stack, axis=0), [CAVITATED, FLUID, FLOOR][: len(cands)])
-    return kind, np.min(stack, axis=0)
+    kind = np.empty(interior.size, dtype=np.int64)
+    phi = np.empty(interior.size)
+    reynolds_kernels.complementarity(
+        np.ascontiguousarray(pressure).ravel(),
+        np.ascontiguousarray(residual).ravel(),
+        np.ascontiguousarray(film).ravel(),
+        np.ascontiguousarray(sigma, dtype=float),
+        interior,
+        float(prob.h0),
+        float(prob.d00),
+        bool(prob.floor),
+        kind,
+        phi,
+    )
+    return kind, phi
 
 
 def _row_scaling(prob: SteadyProblem, pressure: FloatArray, film: FloatArray) -> FloatArray:

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.fft
 
 from ._kernels.legendre import legendre_series, legendre_table
+from ._parallel import run_pair
 from .errors import InvalidParameterError
 from .grid import CupGrid, FloatArray
 from .params import Geometry, Material
@@ -349,6 +350,10 @@ def _geometry_key(geometry: Geometry, material: Material) -> tuple[float, ...]:
 
 _CACHE: OrderedDict[tuple[Any, ...], ElasticKernel] = OrderedDict()
 _CACHE_SIZE = 12
+# from this grid on, each axis pass of the deformation FFT runs in two halves on the two cores
+# (:mod:`hipwear._parallel`; session 10, per call: 4.9 -> 4.5 ms at 257 nodes, 34.6 -> 22.5 ms at
+# 513; at 129 no gain: 1.25-1.39 against 1.33-1.50 ms)
+_SPLIT_FFT_FROM = 257
 _CACHE_LOCK = threading.Lock()
 
 
@@ -451,6 +456,8 @@ class ElasticKernel:
         if p.shape != (self.n, self.n):
             raise InvalidParameterError(f"pressure must have shape {(self.n, self.n)}, got {p.shape}")
         n = self.n
+        if n >= _SPLIT_FFT_FROM:
+            return self._deformation_in_halves(p, out)
         rows, cols = self.fft_shape
         p_q = scipy.fft.fft(scipy.fft.rfft(p, n=cols, axis=1), n=rows, axis=0, overwrite_x=True)
         p_q *= self._kernel_q
@@ -460,3 +467,33 @@ class ElasticKernel:
             return np.array(full[:, :n])
         out[...] = full[:, :n]
         return out
+
+    def _deformation_in_halves(self, p: FloatArray, out: FloatArray | None) -> FloatArray:
+        """Return :meth:`deformation` with each axis pass split into two halves on the two cores.
+
+        The halves (rows, then columns, then rows) run by :func:`hipwear._parallel.run_pair`; the
+        same bits as the unsplit transforms (each 1-D transform is computed alike).
+        """
+        n = self.n
+        rows, cols = self.fft_shape
+        m = self._kernel_q.shape[1]
+        spectrum = np.empty((n, m), dtype=complex)
+        kept = np.empty((n, m), dtype=complex)
+        result = np.empty((n, n)) if out is None else out
+
+        def forward_rows(a: int, b: int) -> None:
+            spectrum[a:b] = scipy.fft.rfft(p[a:b], n=cols, axis=1)
+
+        def columns(a: int, b: int) -> None:
+            q = scipy.fft.fft(spectrum[:, a:b], n=rows, axis=0)
+            q *= self._kernel_q[:, a:b]
+            kept[:, a:b] = scipy.fft.ifft(q, axis=0, overwrite_x=True)[:n]
+
+        def inverse_rows(a: int, b: int) -> None:
+            result[a:b] = scipy.fft.irfft(kept[a:b], n=cols, axis=1)[:, :n]
+
+        h = n // 2
+        run_pair(forward_rows, (0, h), (h, n))
+        run_pair(columns, (0, m // 2), (m // 2, m))
+        run_pair(inverse_rows, (0, h), (h, n))
+        return result

@@ -50,6 +50,7 @@ from scipy.ndimage import binary_dilation
 
 from ._kernels import relax as kern
 from ._kernels.elastic import gather_influence
+from ._parallel import run_pair
 from .ehl import FLOOR, FLUID, SteadyProblem, _newton, _NewtonSolver, _row_scaling, node_kinds
 from .errors import InvalidParameterError
 from .grid import FloatArray
@@ -162,6 +163,10 @@ class _Level:
             prob.influence[c - _WINDOW : c + _WINDOW + 1, c - _WINDOW : c + _WINDOW + 1]
         )
         self.rhs = np.zeros((n, n))
+        # the sweeps' column blocks [1, a) and [b, n-1), relaxed at once, then the strip [a, b):
+        # 2 max(w, 2) columns apart, so neither block reads or writes what the other writes
+        reach = max(_WINDOW, 2)
+        self._split = (n // 2 - reach, n // 2 + reach + 1)
         self.work = 0.0
         self.project_floor = True
 
@@ -214,19 +219,24 @@ class _Level:
         prob = self.prob
         # the kernels' arguments after (P, H, H_old, f): operator, kernel window, floor
         model = (*self.coefficients(), self.kernel_window, _WINDOW, prob.h0, prob.floor)
+        a, b = self._split
         for k in range(sweeps):
             if k > 0 or film is None:
                 film = self.film(pressure, ecc)
             if k == 0 and self.defect_correction:
                 self.set_defect_correction(pressure, film)
             forward = (k % 2 == 0) == first_forward
-            kern.relax_sweep(pressure, film, self.old_film(film), self.rhs, *model, _OMEGA_LOW, forward)
+            args = (pressure, film, self.old_film(film), self.rhs, *model, _OMEGA_LOW, forward)
+            run_pair(kern.relax_sweep, (*args, 1, a), (*args, b, self.n - 1))
+            kern.relax_sweep(*args, a, b)
         nodes = self._boundary_band(pressure)
         if nodes.size:
             film = self.film(pressure, ecc)
-            kern.relax_nodes(
-                pressure, film, self.old_film(film), self.rhs, *model, _BAND_OMEGA, nodes, _BAND_SWEEPS
-            )
+            band = (pressure, film, self.old_film(film), self.rhs, *model, _BAND_OMEGA)
+            column = nodes % self.n
+            left, right = nodes[column < a], nodes[column >= b]
+            run_pair(kern.relax_nodes, (*band, left, _BAND_SWEEPS), (*band, right, _BAND_SWEEPS))
+            kern.relax_nodes(*band, nodes[(column >= a) & (column < b)], _BAND_SWEEPS)
         if prob.floor and self.project_floor:
             self.floor_projection(pressure, ecc)
 

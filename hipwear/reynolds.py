@@ -14,7 +14,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._kernels import reynolds as kern
+from ._parallel import run_pair
 from .grid import CupGrid, FloatArray
+
+# the row scaling's diagonal in two halves on the two cores from this many rows (257 nodes on)
+_SPLIT_ROWS_FROM = 40000
 
 __all__ = ["ReynoldsOperator", "surface_velocity"]
 
@@ -177,5 +181,11 @@ class ReynoldsOperator:
         if rows.size and (i.min() < 1 or i.max() > n0 - 2 or j.min() < 1 or j.max() > n1 - 2):
             raise ValueError("jacobian rows must be interior nodes (the kernel reads their neighbours)")
         out = np.empty(rows.size)
-        kern.jacobian_diagonal(pressure, film, *self._coefficients(), rows, float(self_compliance), out)
+        args = (pressure, film, *self._coefficients())
+        d00 = float(self_compliance)
+        if rows.size < _SPLIT_ROWS_FROM:
+            kern.jacobian_diagonal(*args, rows, d00, out)
+            return out
+        h = rows.size // 2  # two halves of the rows on the two cores (read-only inputs)
+        run_pair(kern.jacobian_diagonal, (*args, rows[:h], d00, out[:h]), (*args, rows[h:], d00, out[h:]))
         return out

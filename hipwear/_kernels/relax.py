@@ -203,12 +203,19 @@ def _relax_node(
 
 
 @jit
-def relax_sweep(P, H, Ho, f, sc, sf, ft, gp, dth, dph, kw, ks, so, Kw, w, h0, floor, omega_lo, forward):
-    """One lexicographic Gauss-Seidel sweep over the interior (theta index up or down); adaptive omega."""
-    n0, n1 = P.shape
+def relax_sweep(
+    P, H, Ho, f, sc, sf, ft, gp, dth, dph, kw, ks, so, Kw, w, h0, floor, omega_lo, forward, j0, j1
+):
+    """One lexicographic Gauss-Seidel sweep over the columns j0 <= j < j1; adaptive omega.
+
+    Theta index up (``forward``) or down, all interior rows.  Two column blocks at least
+    2 max(w, 2) apart touch no common node (P is read within +-1, H within +-2, H written within
+    +-w), so they may run at once (:mod:`hipwear._parallel`).
+    """
+    n0 = P.shape[0]
     for ii in range(1, n0 - 1):
         i = ii if forward else n0 - 1 - ii
-        for j in range(1, n1 - 1):
+        for j in range(j0, j1):
             _relax_node(
                 P, H, Ho, f, sc, sf, ft, gp, dth, dph, kw, ks, so, Kw, w, h0, floor, omega_lo, True, i, j
             )

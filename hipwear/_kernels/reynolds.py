@@ -326,3 +326,30 @@ def empty_triplets(n_rows: int) -> tuple[np.ndarray, ...]:
         np.empty(ch, np.int64),
         np.empty(ch, np.float64),
     )
+
+
+@jit
+def complementarity(P, r, H, sigma, nodes, h0, d00, floor, kind, phi):
+    """Write the kind and phi = min(P, -sigma r, (H - h0)/d00) of the interior ``nodes``.
+
+    Flat fields ``P``, ``r``, ``H`` (full grid), ``sigma`` per listed node; the last candidate only
+    with ``floor``.  ``kind`` is the argmin in that order: 1 (P: cavitated), 0 (r: fluid), 2 (H:
+    floor); ties go to the earlier candidate and a NaN candidate wins (np.argmin's rules, so the
+    merit sees the NaN).
+    """
+    for q in range(nodes.size):
+        f = nodes[q]
+        best = P[f]
+        k = 1
+        if best == best:
+            c = -sigma[q] * r[f]
+            if c < best or c != c:
+                best = c
+                k = 0
+            if floor and best == best:
+                c = (H[f] - h0) / d00
+                if c < best or c != c:
+                    best = c
+                    k = 2
+        kind[q] = k
+        phi[q] = best

@@ -7,7 +7,7 @@ from functools import cache
 import numpy as np
 import pytest
 
-from hipwear.ehl import SteadyProblem, SteadyResult, solve_steady
+from hipwear.ehl import CAVITATED, FLOOR, FLUID, SteadyProblem, SteadyResult, node_kinds, solve_steady
 from hipwear.errors import FilmCollapseError, InvalidParameterError
 from hipwear.params import OperatingPoint
 from hipwear.presets import get_preset
@@ -186,3 +186,31 @@ def test_semi_system_preconditioner_reaches_the_dense_window_solution(
     assert semi.h_central_m == pytest.approx(dense.h_central_m, rel=1e-5)
     assert semi.p_max_pa == pytest.approx(dense.p_max_pa, rel=1e-5)
     np.testing.assert_allclose(semi.eccentricity_m, dense.eccentricity_m, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("floor", [True, False])
+def test_node_kinds_follow_the_argmin_rule(floor: bool) -> None:
+    """The compiled node-kind rule equals min / argmin over (P, -sigma r, (H - h0)/D00), with
+    np.argmin's ties (the earlier candidate) and NaN (the first NaN wins, phi NaN)."""
+    params = get_preset("head28")
+    params.numerics.grid = 33
+    params.numerics.floor = floor
+    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
+    rng = np.random.default_rng(7)
+    n = prob.grid.n
+    pressure = rng.choice([0.0, 0.5, 1.0, 2.0], size=(n, n))
+    residual = rng.choice([-1.0, -0.5, 0.0, 0.5], size=(n, n))
+    film = prob.h0 + prob.d00 * rng.choice([0.0, 0.5, 1.0, 3.0], size=(n, n))
+    sigma = rng.choice([0.5, 1.0, 2.0], size=prob.interior.size)
+    pressure.ravel()[prob.interior[:5]] = np.nan
+    residual.ravel()[prob.interior[5:10]] = np.nan
+    kind, phi = node_kinds(prob, pressure, film, residual, sigma)
+    cands = [pressure.ravel()[prob.interior], -sigma * residual.ravel()[prob.interior]]
+    if floor:
+        cands.append((film.ravel()[prob.interior] - prob.h0) / prob.d00)
+    stack = np.vstack(cands)
+    expected = np.choose(np.argmin(stack, axis=0), [CAVITATED, FLUID, FLOOR][: len(cands)])
+    np.testing.assert_array_equal(kind, expected)
+    np.testing.assert_array_equal(phi, np.min(stack, axis=0))  # NaN where a candidate is NaN
+    assert np.isnan(phi[:10]).all() and (kind[:5] == CAVITATED).all() and (kind[5:10] == FLUID).all()
+    assert {FLUID, CAVITATED} <= set(kind.tolist()) and (FLOOR in kind) == floor

@@ -1,0 +1,72 @@
+"""Two independent halves of a smoothing sweep on the machine's two cores (the FAS multigrid).
+
+numba's ``parallel`` mode is not used (its fallback threading layer is not thread-safe, see
+:mod:`hipwear._jit`); the kernels are ``nogil``, so two Python threads run them at the same time.
+The work split is part of the algorithm, not of the threading: :func:`run_pair` runs the same two
+calls one after the other when ``HIPWEAR_THREADS=1`` is set (or on a one-core machine), with
+bit-identical results, because the callers give it halves that never read what the other writes.
+
+Measured (session 10, 257 nodes, 2-core machine): one Gauss-Seidel sweep 24 ms sequential,
+14.5 ms split over two threads.  ``scipy.fft``'s own ``workers=2`` was slower than one worker at
+65-513 nodes (0.18 -> 0.46 ms at 65, 4.2 -> 5.4 ms at 257), so the FFTs stay single-threaded.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from functools import cache
+from typing import Any
+
+from .errors import InvalidParameterError
+
+__all__ = ["run_pair", "thread_count"]
+
+_POOL: ThreadPoolExecutor | None = None
+_LOCK = threading.Lock()
+
+
+def thread_count() -> int:
+    """Return the threads the smoother may use: ``HIPWEAR_THREADS`` (1 or 2), else 2 on 2+ cores."""
+    raw = os.environ.get("HIPWEAR_THREADS")
+    if raw is None:
+        return 2 if _cores() >= 2 else 1
+    try:
+        value = int(raw)
+    except ValueError:
+        value = 0
+    if value not in (1, 2):
+        raise InvalidParameterError(f"HIPWEAR_THREADS must be 1 or 2, got {raw!r}")
+    return value
+
+
+@cache
+def _cores() -> int:
+    return os.cpu_count() or 1
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hipwear-smoother")
+        return _POOL
+
+
+def run_pair(func: Callable[..., Any], first: tuple[Any, ...], second: tuple[Any, ...]) -> None:
+    """Run ``func(*first)`` on the helper thread and ``func(*second)`` here; wait for both.
+
+    The two calls must not touch the same array elements (the caller's split guarantees it); an
+    exception in either is raised here once both have finished.
+    """
+    if thread_count() < 2:
+        func(*first)
+        func(*second)
+        return
+    future = _pool().submit(func, *first)
+    try:
+        func(*second)
+    finally:
+        future.result()

@@ -1,0 +1,63 @@
+"""The smoother's two-thread split (hipwear._parallel): same result as one thread, clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hipwear._parallel import run_pair, thread_count
+from hipwear.ehl import SteadyProblem, _coarse_solution, _prolong
+from hipwear.errors import InvalidParameterError
+from hipwear.multigrid import FASMultigrid
+from hipwear.presets import get_preset
+
+
+def test_thread_count_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HIPWEAR_THREADS", "1")
+    assert thread_count() == 1
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    assert thread_count() == 2
+    for bad in ("3", "0", "two"):
+        monkeypatch.setenv("HIPWEAR_THREADS", bad)
+        with pytest.raises(InvalidParameterError, match="HIPWEAR_THREADS must be 1 or 2"):
+            thread_count()
+
+
+def test_run_pair_runs_both_calls_and_raises_their_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    out = np.zeros(4)
+
+    def put(k: int, value: float) -> None:
+        if value < 0:
+            raise ValueError("negative")
+        out[k] = value
+
+    run_pair(put, (0, 1.0), (3, 2.0))
+    assert out.tolist() == [1.0, 0.0, 0.0, 2.0]
+    with pytest.raises(ValueError, match="negative"):
+        run_pair(put, (1, -1.0), (2, 5.0))
+    assert out[2] == 5.0  # the other call still ran
+
+
+def test_two_threads_give_the_one_thread_cycle_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The column blocks never touch the same nodes, so the threads cannot change a single bit.
+
+    One V-cycle at 129 nodes (Head 28, CLI defaults) from the same start, with one and two threads.
+    """
+    params = get_preset("head28")
+    params.numerics.grid = 129
+    load, omega = np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0])
+    prob = SteadyProblem(params, load, omega)
+    start = _coarse_solution(prob, 1e-3, "multigrid")
+    results = []
+    for threads in ("1", "2"):
+        monkeypatch.setenv("HIPWEAR_THREADS", threads)
+        pressure, ecc = _prolong(start, prob)
+        cycles = FASMultigrid(prob)
+        cycles._sync()
+        pressure, ecc = cycles.cycle(pressure, ecc)
+        results.append((pressure, ecc))
+    (p1, x1), (p2, x2) = results
+    assert np.abs(p1 - _prolong(start, prob)[0]).max() > 0.0  # the cycle changed the start
+    assert np.array_equal(p1, p2)
+    assert np.array_equal(x1, x2)
