@@ -55,6 +55,16 @@ def _pool() -> ThreadPoolExecutor:
         return _POOL
 
 
+def _forget_pool_after_fork() -> None:
+    """Drop the pool in a forked child (it has no helper thread; multiprocessing sweeps)."""
+    global _POOL, _LOCK
+    _POOL = None
+    _LOCK = threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_pool_after_fork)
+
+
 def run_pair(func: Callable[..., Any], first: tuple[Any, ...], second: tuple[Any, ...]) -> None:
     """Run ``func(*first)`` on the helper thread and ``func(*second)`` here; wait for both.
 

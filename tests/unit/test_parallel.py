@@ -61,3 +61,20 @@ def test_two_threads_give_the_one_thread_cycle_bit_for_bit(monkeypatch: pytest.M
     assert np.abs(p1 - _prolong(start, prob)[0]).max() > 0.0  # the cycle changed the start
     assert np.array_equal(p1, p2)
     assert np.array_equal(x1, x2)
+
+
+def test_a_forked_child_gets_its_own_helper_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    """After fork the parent's pool thread does not exist in the child; run_pair must not hang."""
+    import multiprocessing
+
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    run_pair(np.copyto, (np.zeros(2), 1.0), (np.zeros(2), 2.0))  # the parent's pool exists now
+    context = multiprocessing.get_context("fork")
+    with context.Pool(1) as pool:
+        assert pool.apply_async(_pair_in_child).get(timeout=60) == [1.0, 0.0, 0.0, 2.0]
+
+
+def _pair_in_child() -> list[float]:
+    out = np.zeros(4)
+    run_pair(out.__setitem__, (0, 1.0), (3, 2.0))
+    return out.tolist()
