@@ -5,6 +5,9 @@ Run with ``pytest tests/benchmarks --benchmark-only``.  Kernels are prebuilt and
 Head 28, 3000 N, 2 rad/s, layered kernel, 45 deg inclination, floor on (the CLI defaults).
 Grids above 129 nodes use the semi-system preconditioner (no dense contact block), 513 included.
 Each grid runs with both steady solvers (``Numerics.solver``: Newton and the FAS multigrid).
+From 257 nodes the smoother, the deformation FFT and the row scaling use both cores
+(``hipwear._parallel``); ``HIPWEAR_THREADS=1 pytest tests/benchmarks --benchmark-only`` gives the
+one-core figures (session 10: 257 nodes 3.27 s against 2.44-2.64 s).
 """
 
 from __future__ import annotations
