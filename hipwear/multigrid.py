@@ -151,10 +151,11 @@ class _Level:
     r_1(P) - r_2(P) before every smoothing step (see the module docstring).
     """
 
+    operator: ReynoldsOperator  # the smoother's and the defect's operator (:meth:`sync_operator`)
+
     def __init__(self, prob: SteadyProblem, defect_correction: bool = False) -> None:
         self.prob = prob
         self.defect_correction = defect_correction
-        self.operator: ReynoldsOperator = prob.operator
         self.sync_operator()
         n = prob.grid.n
         self.n = n
