@@ -1,4 +1,8 @@
-"""Two independent halves of a smoothing sweep on the machine's two cores (the FAS multigrid).
+"""Two independent halves of a computation on the machine's two cores.
+
+Used by the FAS multigrid's sweeps and band sweeps (:mod:`hipwear.multigrid`), the deformation FFT
+from 257 nodes (:class:`hipwear.elasticity.ElasticKernel`) and the row-scaling diagonal from 257
+nodes (:class:`hipwear.reynolds.ReynoldsOperator`).
 
 numba's ``parallel`` mode is not used (its fallback threading layer is not thread-safe, see
 :mod:`hipwear._jit`); the kernels are ``nogil``, so two Python threads run them at the same time.
@@ -8,7 +12,8 @@ bit-identical results, because the callers give it halves that never read what t
 
 Measured (session 10, 257 nodes, 2-core machine): one Gauss-Seidel sweep 24 ms sequential,
 14.5 ms split over two threads.  ``scipy.fft``'s own ``workers=2`` was slower than one worker at
-65-513 nodes (0.18 -> 0.46 ms at 65, 4.2 -> 5.4 ms at 257), so the FFTs stay single-threaded.
+65-513 nodes (0.18 -> 0.46 ms at 65, 4.2 -> 5.4 ms at 257), so each FFT axis pass is split here
+into two halves instead.
 """
 
 from __future__ import annotations
