@@ -10,7 +10,15 @@ previous step.
 Start-up (model.md 11 item 4): step 0 of the first cycle is the steady (no-squeeze) solution at
 t = 0; every later step is transient, the first step of a cycle following the last of the one
 before.  Warm start: the same step of the previous cycle once there is one (it is the closer
-guess near periodicity), else the previous step.
+guess near periodicity), else the previous step.  The same step of the previous cycle is
+corrected by how much the step before it has changed since that cycle: step k starts from
+``P_k^old + (P_{k-1} - P_{k-1}^old)`` (clipped to p >= 0; a node cavitated in ``P_k^old`` turns
+fluid only where the change exceeds 1e-3 of its p_max, so that noise does not flip the
+cavitation boundary of a periodic cycle) and ``e_k^old + (e_{k-1} - e_{k-1}^old)``.
+After a wear update the whole cycle moves with the new geometry, and the uncorrected guess
+pays for it at every step (Head 28, 65 nodes, updates 2-4 of a run: 526-574 Newton iterations
+in the first cycle after an update against 258-266 corrected, 12.3 s against 6.0 s; the
+second cycle 177-183 against 137-145).
 
 Grid sequencing: a cold start on a grid finer than 65 nodes first makes the cycle periodic on
 the grid with half the intervals (recursively), then takes each of its steps, interpolated, as
@@ -68,6 +76,7 @@ __all__ = [
     "CycleRecord",
     "CycleResult",
     "CycleSolver",
+    "corrected_guess",
     "periodicity_change",
     "prescribed_state",
     "solve_transient_step",
@@ -76,6 +85,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 MIN_STEPS = 8
+_NEW_FLUID = 1e-3  # corrected_guess: a cavitated guess node turns fluid above this share of p_max
 _MAX_HALVINGS = 3  # a failed step is retried as 2, then 4, then 8 sub-steps
 # What the coarse periodic cycle of a grid-sequenced cold start may keep (MB).  Measured, cold
 # 129-node cycle (the coarse stage of a 257-node run), loaded machine: peak resident memory
@@ -131,6 +141,38 @@ def prescribed_state(problem: SteadyProblem, eccentricity_m: Any, pressure_pa: A
         kernel=problem.kernel_name,
         n_floor_nodes=0,
     )
+
+
+def corrected_guess(guess: SteadyResult, before: SteadyResult, solved: SteadyResult) -> SteadyResult:
+    """Return ``guess`` moved by the change ``solved - before`` of the step before it (module docstring).
+
+    Parameters
+    ----------
+    guess : SteadyResult
+        Step k of the previous cycle (the warm start to correct).
+    before, solved : SteadyResult
+        Step k-1 of the previous cycle and of the current one.
+
+    Returns
+    -------
+    SteadyResult
+        ``guess`` with pressure ``max(P_k + P_{k-1}' - P_{k-1}, 0)`` (0 on the edges, Pa; 0 at
+        the nodes where ``P_k`` is 0 unless the change there exceeds ``_NEW_FLUID`` max P_k) and
+        eccentricity ``e_k + e_{k-1}' - e_{k-1}`` (m); only these two are read by a warm start.
+        ``guess`` itself where the three are not on one grid (the coarse cycle's steps that start
+        the first fine cycle of a grid-sequenced cold start: :func:`solve_steady` interpolates
+        them) or where nothing changed (``before is solved``).
+    """
+    if before is solved or not (guess.grid.n == before.grid.n == solved.grid.n):
+        return guess
+    p_guess = np.asarray(guess.pressure)
+    change = np.asarray(solved.pressure) - np.asarray(before.pressure)
+    grows = (p_guess > 0.0) | (change > _NEW_FLUID * float(p_guess.max()))
+    pressure = admissible_pressure(np.where(grows, p_guess + change, 0.0))
+    ecc = np.asarray(guess.eccentricity_m) + (
+        np.asarray(solved.eccentricity_m) - np.asarray(before.eccentricity_m)
+    )
+    return replace(guess, pressure=pressure, eccentricity_m=ecc)
 
 
 def solve_transient_step(
@@ -466,7 +508,13 @@ class CycleSolver:
             if k == 0 and first is not None:
                 result = first
             else:
-                result = self._step(k, cycle, previous, None if guesses is None else guesses[k])
+                guess = None
+                if guesses is not None:
+                    # step k-1's change since the guesses' cycle (none for step 0: its previous
+                    # state is the guesses' own last step, or the first step is given)
+                    before = guesses[k - 1] if k > 0 and (k > 1 or first is None) else None
+                    guess = guesses[k] if before is None else corrected_guess(guesses[k], before, previous)
+                result = self._step(k, cycle, previous, guess)
             steps.append(result)
             previous = result
             trim_heap()  # freed arrays back to the OS: resident memory stays near the live set

@@ -7,6 +7,7 @@ floor on.  The 65-node figures are in tests/verification/test_transient_cycle.py
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from hipwear.transient import (
     CycleRecord,
     CycleResult,
     CycleSolver,
+    corrected_guess,
     periodicity_change,
     prescribed_state,
     solve_transient_step,
@@ -149,6 +151,65 @@ def test_warm_restart_from_a_periodic_cycle(cycle: tuple[CycleSolver, CycleResul
     assert again.last.state_defect < 0.01
     np.testing.assert_allclose(again.last.h_central_m, result.last.h_central_m, rtol=0.01)
     assert again.last.iterations.mean() <= 3
+
+
+def test_corrected_guess_moves_the_warm_start_by_the_change_of_the_step_before(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    _, result = cycle
+    before, guess = result.steps[4], result.steps[5]
+    assert corrected_guess(guess, before, before) is guess
+    coarse = replace(guess, grid=guess.grid.coarsen(), pressure=guess.pressure[::2, ::2])
+    assert corrected_guess(coarse, before, replace(before, pressure=2.0 * before.pressure)) is coarse
+    shift = np.array([1e-9, -2e-9, 3e-9])
+    solved = replace(
+        before, pressure=1.1 * before.pressure - 1e6, eccentricity_m=before.eccentricity_m + shift
+    )
+    out = corrected_guess(guess, before, solved)
+    change = 0.1 * before.pressure - 1e6
+    fluid = (guess.pressure > 0) | (change > 1e-3 * guess.pressure.max())
+    expected = np.where(fluid, np.maximum(guess.pressure + change, 0.0), 0.0)
+    expected[[0, -1], :] = 0.0
+    expected[:, [0, -1]] = 0.0
+    np.testing.assert_allclose(out.pressure, expected, rtol=1e-12, atol=0.0)
+    assert out.pressure.min() >= 0.0 and (out.pressure < guess.pressure).any()
+    # a cavitated node of the guess turns fluid only for a change above 1e-3 of its p_max
+    i, j = np.argwhere(guess.pressure[1:-1, 1:-1] == 0.0)[0] + 1
+    bump = np.zeros_like(before.pressure)
+    for size, fluid_after in ((1e-4, False), (1e-2, True)):
+        bump[i, j] = size * guess.pressure.max()
+        moved = corrected_guess(guess, before, replace(before, pressure=before.pressure + bump))
+        assert bool(moved.pressure[i, j] > 0.0) == fluid_after
+    np.testing.assert_allclose(out.eccentricity_m, guess.eccentricity_m + shift, rtol=1e-12)
+
+
+def test_after_a_geometry_change_the_corrected_warm_starts_save_newton_iterations(
+    cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A 30 nm wear-like cap in the stance contact, the old periodic cycle as warm starts: the
+    corrected guesses (module docstring of hipwear.transient) reach the same films, to the
+    Newton tolerance, in fewer iterations (measured: 48 against 67 in the first cycle)."""
+    import hipwear.transient as transient
+
+    built, result = cycle
+    grid = built.grid
+    along = np.tensordot(np.array([0.0, 1.0, 0.0]), grid.r_hat, axes=1)
+    edge = math.cos(math.radians(25.0))
+    gap = 30e-9 * np.clip((along - edge) / (1.0 - edge), 0.0, None)
+
+    def first_cycle() -> tuple[int, CycleRecord]:
+        solver = CycleSolver(
+            _params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel, gap=lambda t: gap
+        )
+        out = solver.run(initial=result.steps, reference=result.last)
+        return int(out.cycles[0].iterations.sum()), out.last
+
+    corrected, last = first_cycle()
+    monkeypatch.setattr(transient, "corrected_guess", lambda guess, before, solved: guess)
+    plain, plain_last = first_cycle()
+    assert corrected < plain
+    np.testing.assert_allclose(last.h_central_m, plain_last.h_central_m, rtol=1e-5)
+    np.testing.assert_allclose(last.p_max_pa, plain_last.p_max_pa, rtol=1e-5)
 
 
 def test_a_failed_step_is_retried_as_two_half_steps(
