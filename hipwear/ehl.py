@@ -73,6 +73,8 @@ _MIN_SPEED_STEP = 1.02  # below this step a failure means the branch ends (fold)
 _MAX_FILM_CHANGE = 0.5  # largest relative film change of one Newton step
 _DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
 _DENSE_WINDOW_MAX = 3000  # larger windows use the semi-system preconditioner (no dense block)
+_GMRES_RTOL = 1e-3  # relative tolerance of a Newton direction's GMRES (see _forcing) ...
+_GMRES_RTOL_MAX = 0.1  # ... and its loosest value near the solution
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
@@ -935,7 +937,8 @@ def _newton(
         core = _window(prob, it, interior_mask)
         if not np.all(np.isin(core, window)):
             window = np.union1d(window, core)
-        dp, dx = solver.newton_direction(it, window, rtol=1e-3, sigma=sigma)
+        rtol = _forcing(it.merit, tol * solver.reference_merit())
+        dp, dx = solver.newton_direction(it, window, rtol=rtol, sigma=sigma)
         # trust region: the linearised film change may not exceed half the film anywhere, so a
         # step cannot jump past the floor onto the fully floored branch (a spurious solution)
         dh = prob.deformation(dp)[1:-1, 1:-1] - np.tensordot(dx, prob.grid.r_hat[:, 1:-1, 1:-1], axes=1)
@@ -969,6 +972,23 @@ def _newton(
         if it.merit <= tol * solver.reference_merit() and float(np.linalg.norm(it.load_err)) <= load_tol:
             return it, True, merit0, k
     return it, False, merit0, max_iter
+
+
+def _forcing(merit: float, target: float) -> float:
+    """Return the GMRES relative tolerance of a Newton direction (an inexact-Newton forcing term).
+
+    GMRES runs on the rows the merit scales, so a direction solved to relative residual eta
+    lowers the linearised merit to eta times the current one.  ``_GMRES_RTOL`` (1e-3) far from
+    the solution; near it, half of what still takes the merit below ``target`` (the convergence
+    test's ``tol`` times the reference merit), at most ``_GMRES_RTOL_MAX`` (0.1): the last
+    direction of a step is not solved 10-1000 times more accurately than its test needs.
+    Measured, Head 28, 65 nodes, wear updates 2-3, two alternating runs each: the same Newton
+    iterations, 6.4-7.0 s per update against 7.0-7.2 s; steady cold starts (129 Newton, 257
+    Newton and multigrid) the same within the machine's noise, 2 fewer work units.
+    """
+    if not (merit > 0.0 and target > 0.0):
+        return _GMRES_RTOL
+    return min(_GMRES_RTOL_MAX, max(_GMRES_RTOL, 0.5 * target / merit))
 
 
 def node_kinds(

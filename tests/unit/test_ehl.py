@@ -214,3 +214,17 @@ def test_node_kinds_follow_the_argmin_rule(floor: bool) -> None:
     np.testing.assert_array_equal(phi, np.min(stack, axis=0))  # NaN where a candidate is NaN
     assert np.isnan(phi[:10]).all() and (kind[:5] == CAVITATED).all() and (kind[5:10] == FLUID).all()
     assert {FLUID, CAVITATED} <= set(kind.tolist()) and (FLOOR in kind) == floor
+
+
+def test_the_gmres_forcing_term_follows_the_distance_to_the_convergence_test() -> None:
+    """Far from the solution 1e-3; near it, half the ratio target/merit, capped at 0.1; a
+    degenerate merit or target falls back to 1e-3."""
+    from hipwear.ehl import _forcing
+
+    target = 1e-6
+    assert _forcing(1.0, target) == 1e-3  # merit 1e6 x the target
+    assert _forcing(1e-4, target) == pytest.approx(5e-3)  # 100 x: 0.5 / 100
+    assert _forcing(2e-6, target) == pytest.approx(0.1)  # 2 x: 0.25, capped
+    assert _forcing(5e-7, target) == pytest.approx(0.1)  # already below the target
+    assert _forcing(0.0, target) == 1e-3 and _forcing(1.0, 0.0) == 1e-3
+    assert _forcing(float("nan"), target) == 1e-3
