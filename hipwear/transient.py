@@ -510,10 +510,11 @@ class CycleSolver:
             else:
                 guess = None
                 if guesses is not None:
-                    # step k-1's change since the guesses' cycle (none for step 0: its previous
-                    # state is the guesses' own last step, or the first step is given)
-                    before = guesses[k - 1] if k > 0 and (k > 1 or first is None) else None
-                    guess = guesses[k] if before is None else corrected_guess(guesses[k], before, previous)
+                    guess = guesses[k]
+                    if k > 0 and previous is not first:
+                        # moved by step k-1's change since the guesses' cycle (step 0 follows the
+                        # guesses' own last step; a given first step was not solved from a guess)
+                        guess = corrected_guess(guess, guesses[k - 1], previous)
                 result = self._step(k, cycle, previous, guess)
             steps.append(result)
             previous = result
