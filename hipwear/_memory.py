@@ -12,7 +12,8 @@ wear update peaked at 3.98 GB.
 stops the dynamic adjustment): factorisations and dense blocks are mmapped and go back to the OS
 when freed, while grid-sized arrays (0.5 MB at 257 nodes, 2 MB for its FFTs) stay on the fast
 heap.  :func:`trim_heap` returns the free heap pages; :class:`hipwear.transient.CycleSolver`
-calls the first once and the second after every time step (1.7 s in 400 steps of a 175 s run).
+calls the first once and the second after every time step (1.7 s in 400 steps of a 175 s run),
+or on grids up to 65 nodes after every eighth (a trim there costs 0.7-0.9 ms, 3 % of a step).
 Measured peaks of that 129-node cycle: 3.30 GB (neither), 2.83 GB (trim only), 2.09 GB (4 MiB
 only), **1.85 GB (both)**, 1.61 GB with a 128 KiB threshold, which however slowed the 257-node
 steady solve by 40-55 % (every grid-sized temporary an mmap with page faults; 4 MiB: no change,

@@ -39,8 +39,10 @@ import scipy.sparse.linalg as spl
 
 from ._kernels import reynolds as reynolds_kernels
 from ._kernels.elastic import gather_influence
+from .cholesky import ScaledSymmetricSolver, grid_elimination_rank
 from .errors import ConvergenceError, FilmCollapseError, InvalidParameterError
 from .grid import CupGrid, FloatArray
+from .krylov import gmres
 from .params import HipParams, Numerics, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
@@ -398,6 +400,7 @@ class _NewtonSolver:
             self._cache = (stored, None, None)
         self.gmres_iterations = 0
         self.rebuilds = 0
+        self._far: tuple[FloatArray, np.ndarray] | None = None
         self.history: list[float] = []
         self._reference: float | None = None
 
@@ -534,29 +537,14 @@ class _NewtonSolver:
         def apply_precond(b: FloatArray) -> FloatArray:
             return precond.solve(b / scale)
 
-        op = spl.LinearOperator((m + 3, m + 3), matvec=matvec, dtype=float)
-        count = [0]
-
-        def _count(_: Any) -> None:
-            count[0] += 1
-
         def run_gmres(restart: int, maxiter: int) -> tuple[FloatArray, int]:
-            sol, info = spl.gmres(
-                op,
-                rhs,
-                x0=apply_precond(rhs),
-                M=spl.LinearOperator((m + 3, m + 3), matvec=apply_precond),
-                rtol=rtol,
-                atol=0.0,
-                restart=restart,
-                maxiter=maxiter,
-                callback=_count,
-                callback_type="pr_norm",
-            )
-            if info < 0:
-                raise ConvergenceError(f"GMRES failed (info={info})")
-            return sol, info
+            out = gmres(matvec, apply_precond, rhs, rtol=rtol, restart=restart, maxiter=maxiter)
+            count[0] += out.iterations
+            if not np.all(np.isfinite(out.x)):
+                raise ConvergenceError("GMRES failed: non-finite Newton direction")
+            return out.x, 0 if out.converged else 1
 
+        count = [0]
         if kept:
             # a kept (stale) preconditioner gets a short budget; past it, a fresh one is cheaper
             # than the long GMRES a stale one can need (measured at 257 nodes: 133-160 iterations)
@@ -674,7 +662,24 @@ class _NewtonSolver:
             np.flatnonzero(it.kind == CAVITATED),
             self.interior.size,
             exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
+            far_field=self._far_field(it, win_red),
         )
+
+    def _far_field(self, it: _Iterate, win_red: np.ndarray) -> tuple[FloatArray, np.ndarray] | None:
+        """Return (row scale, elimination rank) of the reduced nodes for the far-field Cholesky.
+
+        Outside the window the local Jacobian keeps dr/dP alone, -diag(sin theta) times a
+        symmetric positive definite matrix on fluid rows (:mod:`hipwear.cholesky`); a floor row
+        there (H - H0: diagonal only) would break the symmetry, so then None (sparse LU).
+        """
+        outside = np.ones(self.interior.size, dtype=bool)
+        outside[win_red] = False
+        if np.any(it.kind[outside] == FLOOR):
+            return None
+        if self._far is None:
+            rank = grid_elimination_rank(self.n - 2, self.n - 2)  # interior nodes in reduced order
+            self._far = (self.prob.operator.poiseuille_row_scale[self.interior // self.n], rank)
+        return self._far
 
     def _apply_jacobian(self, lin: _Linearisation, v: FloatArray) -> FloatArray:
         """Return J v (unscaled rows) for the Jacobian ``lin``: the triplets plus d_h times the FFT."""
@@ -777,6 +782,7 @@ class _SchurPreconditioner:
         cavitated_all: np.ndarray,
         m: int,
         exact_border: bool,
+        far_field: tuple[FloatArray, np.ndarray] | None = None,
     ) -> None:
         size = jac.shape[0]
         keep = ~cavitated
@@ -790,28 +796,37 @@ class _SchurPreconditioner:
         self.f, self.z, self.c = f, z, c
         self.cav_cols = window[cavitated]
         self.dense_zc = np.ascontiguousarray(dense[:, cavitated])
-        jac = jac.tocsr()
-        rows_f = jac[f]
-        rows_z = jac[z]
-        a_ff = rows_f[:, f].tocsc()
-        a_fz = rows_f[:, z].tocsc()
-        self.a_fc = rows_f[:, c].tocsr()
-        self.a_zc = rows_z[:, c].tocsr()
-        a_zf = rows_z[:, f].tocsr()
-        a_zz = rows_z[:, z].toarray()
+        blocks = _split_blocks(sp.csr_matrix(jac), f, z, c)
+        self.a_fc = blocks.sparse(0, 2, (f.size, c.size))
+        self.a_zc = blocks.sparse(1, 2, (z.size, c.size))
+        a_zf = blocks.sparse(1, 0, (z.size, f.size))
+        a_zz = blocks.dense(1, 1, (z.size, z.size))
         a_zz[:n_w, :n_w] += dense[:, keep]
-        # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
-        # structure (fewer fill-ins and a faster factorisation than COLAMD)
-        self.lu_ff = spl.splu(
-            a_ff, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options={"SymmetricMode": True}
-        )
-        nz_cols = np.flatnonzero(np.diff(a_fz.indptr))
+        self.lu_ff: Any = None
+        if far_field is not None:
+            row_scale, rank = far_field
+            try:
+                self.lu_ff = ScaledSymmetricSolver(*blocks.triplets(0, 0), row_scale[f], rank[f])
+            except np.linalg.LinAlgError:  # not symmetric positive definite after all: LU
+                self.lu_ff = None
+        if self.lu_ff is None:
+            # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
+            # structure (fewer fill-ins and a faster factorisation than COLAMD)
+            self.lu_ff = spl.splu(
+                blocks.sparse(0, 0, (f.size, f.size)).tocsc(),
+                permc_spec="MMD_AT_PLUS_A",
+                diag_pivot_thresh=0.1,
+                options={"SymmetricMode": True},
+            )
+        nz_cols = blocks.columns(0, 1)
         if not exact_border:
             # keep the eccentricity columns exact, drop the window-border couplings (GMRES restores
             # them): one RHS per border node would cost more than the rest of the build
             nz_cols = nz_cols[nz_cols >= n_w]
         self.nz_cols = nz_cols
-        y = self.lu_ff.solve(a_fz[:, nz_cols].toarray()) if nz_cols.size else np.zeros((f.size, 0))
+        y = np.zeros((f.size, 0))
+        if nz_cols.size:
+            y = self.lu_ff.solve(blocks.dense_columns(0, 1, f.size, nz_cols))
         self.y = y
         schur = a_zz
         if nz_cols.size:
@@ -829,7 +844,10 @@ class _SchurPreconditioner:
     def nbytes(self) -> int:
         """Approximate memory held by the factorisations and the stored blocks (bytes)."""
         total = self.lu_s[0].nbytes + self.lu_s[1].nbytes + self.y.nbytes + self.dense_zc.nbytes
-        total += (self.lu_ff.L.nnz + self.lu_ff.U.nnz) * 12 + 2 * self.lu_ff.perm_c.nbytes
+        if isinstance(self.lu_ff, ScaledSymmetricSolver):
+            total += self.lu_ff.nbytes
+        else:
+            total += (self.lu_ff.L.nnz + self.lu_ff.U.nnz) * 12 + 2 * self.lu_ff.perm_c.nbytes
         for mat in (self.a_fc, self.a_zc, self.a_zf):
             total += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
         return int(total + self.f.nbytes + self.z.nbytes + self.c.nbytes)
@@ -851,6 +869,70 @@ class _SchurPreconditioner:
         out[self.f] = xf
         out[self.z] = zz
         return out
+
+
+class _Blocks:
+    """Entries of a sparse matrix sorted into the blocks of a partition of its rows and columns."""
+
+    def __init__(
+        self, group_row: np.ndarray, group_col: np.ndarray, row: np.ndarray, col: np.ndarray, val: FloatArray
+    ) -> None:
+        self.group_row, self.group_col = group_row, group_col
+        self.row, self.col, self.val = row, col, val
+
+    def _pick(self, gr: int, gc: int) -> np.ndarray:
+        return np.flatnonzero((self.group_row == gr) & (self.group_col == gc))
+
+    def sparse(self, gr: int, gc: int, shape: tuple[int, int]) -> sp.csr_matrix:
+        """Block (gr, gc) as CSR (positions within the groups)."""
+        k = self._pick(gr, gc)
+        row = self.row[k]
+        if row.size > 1 and np.any(row[1:] < row[:-1]):  # groups not in increasing order
+            return sp.csr_matrix((self.val[k], (row, self.col[k])), shape=shape)
+        indptr = np.zeros(shape[0] + 1, dtype=np.int64)
+        np.cumsum(np.bincount(row, minlength=shape[0]), out=indptr[1:])
+        return sp.csr_matrix((self.val[k], self.col[k], indptr), shape=shape)
+
+    def triplets(self, gr: int, gc: int) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+        """Block (gr, gc) as (rows, columns, values), positions within the groups."""
+        k = self._pick(gr, gc)
+        return self.row[k], self.col[k], self.val[k]
+
+    def dense(self, gr: int, gc: int, shape: tuple[int, int]) -> FloatArray:
+        """Block (gr, gc) as a dense array (the matrix's entries are unique)."""
+        k = self._pick(gr, gc)
+        out = np.zeros(shape)
+        out[self.row[k], self.col[k]] = self.val[k]
+        return out
+
+    def columns(self, gr: int, gc: int) -> np.ndarray:
+        """Sorted positions of the columns of block (gr, gc) that hold an entry."""
+        return np.unique(self.col[self._pick(gr, gc)])
+
+    def dense_columns(self, gr: int, gc: int, n_rows: int, cols: np.ndarray) -> FloatArray:
+        """Columns ``cols`` (sorted positions) of block (gr, gc) as a dense (n_rows, cols.size) array."""
+        k = self._pick(gr, gc)
+        k = k[np.isin(self.col[k], cols)]
+        out = np.zeros((n_rows, cols.size))
+        out[self.row[k], np.searchsorted(cols, self.col[k])] = self.val[k]
+        return out
+
+
+def _split_blocks(jac: sp.csr_matrix, *groups: np.ndarray) -> _Blocks:
+    """Sort the entries of ``jac`` by the groups (index arrays partitioning rows and columns) they join.
+
+    One vectorised pass over the entries instead of a fancy-indexed slice per block.
+    """
+    jac.sum_duplicates()
+    size = jac.shape[0]
+    group = np.full(size, -1, dtype=np.int64)
+    pos = np.zeros(size, dtype=np.int64)
+    for g, idx in enumerate(groups):
+        group[idx] = g
+        pos[idx] = np.arange(idx.size)
+    row = np.repeat(np.arange(size), np.diff(jac.indptr))
+    col = jac.indices
+    return _Blocks(group[row], group[col], pos[row], pos[col], jac.data)
 
 
 def _hertz_start(prob: SteadyProblem, film_target: float) -> tuple[FloatArray, FloatArray]:

@@ -134,6 +134,17 @@ class ReynoldsOperator:
         kern.residual(pressure, film, ho, *self._coefficients(), out)
         return out
 
+    @property
+    def poiseuille_row_scale(self) -> FloatArray:
+        """sin(theta_i) per theta row i: dr/dP = -diag(sin theta) C with C symmetric positive definite.
+
+        dr/dP holds the Poiseuille terms alone (wedge and squeeze depend on H only), and each face
+        mobility is shared by the two nodes of its face (``_face_mobilities`` of the kernels);
+        the theta terms carry the node's sin(theta) (Eq. R1 scaled by sin^2 theta), the phi terms
+        none.  Used by the far-field Cholesky of :mod:`hipwear.ehl` (:mod:`hipwear.cholesky`).
+        """
+        return self._sc
+
     def jacobian(
         self, pressure: FloatArray, film: FloatArray, rows: np.ndarray
     ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -159,11 +170,16 @@ class ReynoldsOperator:
             hc,
             hv,
         )
+        # the kernel writes the rows in order, 5 entries each for dr/dP and a packed variable
+        # number for dr/dH: compressed rows directly (repeated columns in a row add up, as in
+        # any CSR product; no COO conversion)
         n2 = film.size
-        mp = pr >= 0
-        mh = hr >= 0
-        d_p = sp.csr_matrix((pv[mp], (pr[mp], pc[mp])), shape=(rows.size, n2))
-        d_h = sp.csr_matrix((hv[mh], (hr[mh], hc[mh])), shape=(rows.size, n2))
+        n_h = int(np.count_nonzero(hr >= 0))
+        p_ptr = np.arange(0, 5 * rows.size + 1, 5, dtype=np.int64)
+        h_ptr = np.zeros(rows.size + 1, dtype=np.int64)
+        np.cumsum(np.bincount(hr[:n_h], minlength=rows.size), out=h_ptr[1:])
+        d_p = sp.csr_matrix((pv, pc, p_ptr), shape=(rows.size, n2))
+        d_h = sp.csr_matrix((hv[:n_h], hc[:n_h], h_ptr), shape=(rows.size, n2))
         return d_p, d_h
 
     def jacobian_diagonal(

@@ -120,6 +120,47 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
 
 
+def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
+    """With a far field of the Reynolds form (-diag(s) times a symmetric positive definite block),
+    the Cholesky path of the preconditioner inverts the same matrix as the sparse LU path."""
+    import scipy.sparse as sp
+
+    from hipwear.ehl import _SchurPreconditioner
+
+    rng = np.random.default_rng(10)
+    m = 60
+    local = sp.random(m + 3, m + 3, density=0.08, random_state=11, format="lil")
+    local.setdiag(10.0 + rng.random(m + 3))
+    window = np.array([4, 9, 10, 17, 25, 38, 44, 52], dtype=np.int64)
+    cavitated = np.zeros(window.size, dtype=bool)
+    cavitated[[2, 6]] = True
+    cavitated_all = np.sort(np.concatenate([window[cavitated], [0, 13, 58]]))
+    for node in cavitated_all:
+        local[node, :] = 0.0
+        local[node, node] = 1.0
+    far = np.setdiff1d(np.arange(m), np.concatenate([window, cavitated_all]))
+    g = rng.normal(size=(far.size, far.size)) * (rng.random((far.size, far.size)) < 0.1)
+    spd = g @ g.T + np.eye(far.size)
+    scale = np.ones(m + 3)
+    scale[far] = rng.uniform(0.2, 1.0, far.size)
+    block = -scale[far][:, None] * spd
+    for a, row in enumerate(far):
+        local[row, far] = block[a]
+    jac = sp.csr_matrix(local)
+    dense = rng.random((int((~cavitated).sum()), window.size))
+    full = jac.toarray()
+    full[np.ix_(window[~cavitated], window)] += dense
+    rank = rng.permutation(m + 3)
+    args = (jac, window, cavitated, dense, cavitated_all, m)
+    with_chol = _SchurPreconditioner(*args, exact_border=True, far_field=(scale, rank))
+    with_lu = _SchurPreconditioner(*args, exact_border=True)
+    assert type(with_chol.lu_ff).__name__ == "ScaledSymmetricSolver"
+    b = rng.random(m + 3)
+    np.testing.assert_allclose(with_chol.solve(b), np.linalg.solve(full, b), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(with_chol.solve(b), with_lu.solve(b), rtol=1e-9, atol=1e-12)
+    assert with_chol.nbytes > 0
+
+
 def test_grid_sequencing_matches_a_cold_continuation_on_the_same_grid() -> None:
     """Above 65 nodes a cold start begins on the coarser grid; the answer must not depend on it."""
     params = get_preset("head28")

@@ -130,6 +130,24 @@ def test_jacobian_matches_finite_differences(scheme: str, time_step: float | Non
     assert np.diff(d_p.indptr).max() <= 5 and np.diff(d_h.indptr).max() <= 13
 
 
+@pytest.mark.parametrize(("scheme", "time_step"), list(itertools.product(SCHEMES, (None, DT))))
+def test_dr_dp_is_minus_the_row_scale_times_a_symmetric_positive_definite_matrix(
+    scheme: str, time_step: float | None
+) -> None:
+    """The far-field Cholesky of hipwear.ehl relies on it: over the interior nodes (boundary P = 0),
+    dr/dP = -diag(poiseuille_row_scale[i]) C with C symmetric (to round-off) and positive definite."""
+    n = 17
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=13)
+    op = _operator(grid, omega, scheme, time_step)
+    rows = _interior_rows(n)
+    d_p, _ = op.jacobian(pressure, film, rows)
+    a = d_p[:, rows].toarray()
+    c = -a / op.poiseuille_row_scale[rows // n][:, None]
+    assert np.abs(c - c.T).max() <= 1e-13 * np.abs(c).max()
+    assert np.linalg.eigvalsh(0.5 * (c + c.T)).min() > 0.0
+
+
 def test_jacobian_rows_follow_the_requested_order() -> None:
     """Row k of the returned matrices belongs to rows[k], for any order and subset of interior rows."""
     n = 33
