@@ -12,13 +12,14 @@ give).  The load balance (model.md section 4, Eq. L1) closes the system for X, i
 directions (X is never assumed parallel to the load).
 
 Solution method: damped semismooth Newton on the whole system.  The Newton equations are solved
-by GMRES on the exact Jacobian (the elastic part applied by FFT), preconditioned by the exact
-Jacobian restricted to a contact window (dense elastic block) and to its local part elsewhere,
-factorised by a Schur complement; where the window exceeds ``_DENSE_WINDOW_MAX`` nodes (257
-and 513 nodes at 3 kN) by the semi-system instead: the local Jacobian with the elastic
-self-term D00 in every dr/dH entry, one sparse LU, no dense block.  This replaces the point
-relaxation that stalls in the stiff hip regime (moving-load parameter M ~ 700-900, model.md 11
-item 1).
+by right-preconditioned GMRES (:mod:`hipwear.krylov`) on the exact Jacobian (the elastic part
+applied by FFT), preconditioned by the exact Jacobian restricted to a contact window (dense
+elastic block) and to its local part elsewhere, factorised by a Schur complement (the far
+field, dr/dP of the Poiseuille terms alone, by a sparse Cholesky: :mod:`hipwear.cholesky`);
+where the window exceeds ``_DENSE_WINDOW_MAX`` nodes (257 and 513 nodes at 3 kN) by the
+semi-system instead: the local Jacobian with the elastic self-term D00 in every dr/dH entry,
+one sparse LU, no dense block.  This replaces the point relaxation that stalls in the stiff hip
+regime (moving-load parameter M ~ 700-900, model.md 11 item 1).
 
 Units: SI at the interface (``SteadyResult``); dimensionless inside (model.md section 5).
 """
@@ -749,9 +750,9 @@ class _SchurPreconditioner:
     (inside the window or not) is eliminated first: its value is its right-hand side, and its
     columns (sparse couplings, and the elastic couplings of cavitated window columns into the
     window rows, ``dense_zc``) move to the right-hand side.  The remaining unknowns split into the
-    sparse part ``f`` (non-cavitated nodes outside the window), factorised by sparse LU, and the
-    dense Schur complement on ``z`` (the fluid and floor nodes of the window, and the
-    eccentricity).
+    sparse part ``f`` (non-cavitated nodes outside the window), factorised by sparse Cholesky
+    (``far_field``) or else sparse LU, and the dense Schur complement on ``z`` (the fluid and
+    floor nodes of the window, and the eccentricity).
 
     Parameters
     ----------
@@ -771,6 +772,13 @@ class _SchurPreconditioner:
         Keep the couplings of the window with its sparse border exactly (one sparse solve per
         border node: the preconditioner is then the exact inverse, as its unit test checks),
         else only the eccentricity columns (the solver's choice).
+    far_field : (ndarray, ndarray), optional
+        (row scale s, elimination rank) of every reduced node, when ``jac`` restricted to ``f``
+        is -diag(s) times a symmetric positive definite matrix (the fluid rows' dr/dP,
+        :attr:`hipwear.reynolds.ReynoldsOperator.poiseuille_row_scale`): then a sparse Cholesky
+        in that order (:class:`hipwear.cholesky.ScaledSymmetricSolver`; 2071 far-field nodes at
+        65 nodes: 1.2-1.3 ms against 2.2-2.3 ms for SuperLU's LU), else, or where a pivot is not
+        positive, SuperLU.
     """
 
     def __init__(
