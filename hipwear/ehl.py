@@ -84,7 +84,10 @@ _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single p
 _STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
-_WINDOW_PRESSURE = 1e-2  # the dense window covers nodes with p above this share of p_max ...
+# the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
+# of 1e-2; a 129-node wear update 29.9 against 37.5 s, a 65-node one 7 % faster, as many GMRES
+# iterations: the window's dense LU grows with its size cubed)
+_WINDOW_PRESSURE = 3e-2
 _WINDOW_MARGIN_DIV = 32  # ... dilated by n // this many nodes (at least 2)
 
 
@@ -640,7 +643,10 @@ class _NewtonSolver:
         cav = win_kind == CAVITATED
         # rows of the non-cavitated window nodes (fluid: dr/dH times the deformation; floor: H)
         active_kind = win_kind[~cav]
-        dense = np.zeros((active_kind.size, win_red.size))
+        # columns: the non-cavitated window nodes, then the cavitated ones (``dense_split``);
+        # every row is written below (fluid or floor)
+        columns = np.concatenate([window[~cav], window[cav]])
+        dense = np.empty((active_kind.size, win_red.size))
         wf = active_kind == FLUID
         if np.any(wf):
             dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
@@ -649,11 +655,11 @@ class _NewtonSolver:
             rows_wf = np.flatnonzero(wf)
             for start in range(0, window.size, _DENSE_BLOCK):
                 cols = slice(start, start + _DENSE_BLOCK)
-                dense[rows_wf, cols] = dh_dep @ self._dense_elastic(dep, window[cols])
+                dense[rows_wf, cols] = dh_dep @ self._dense_elastic(dep, columns[cols])
         wfl = active_kind == FLOOR
         if np.any(wfl):
-            blk = self._dense_elastic(window[~cav][wfl], window)
-            blk[np.arange(blk.shape[0]), np.flatnonzero(win_kind == FLOOR)] -= prob.d00
+            blk = self._dense_elastic(window[~cav][wfl], columns)
+            blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
             dense[wfl] = blk
         return _SchurPreconditioner(
             lin.local_jacobian(),
@@ -664,6 +670,7 @@ class _NewtonSolver:
             self.interior.size,
             exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
             far_field=self._far_field(it, win_red),
+            dense_split=True,
         )
 
     def _far_field(self, it: _Iterate, win_red: np.ndarray) -> tuple[FloatArray, np.ndarray] | None:
@@ -779,6 +786,9 @@ class _SchurPreconditioner:
         in that order (:class:`hipwear.cholesky.ScaledSymmetricSolver`; 2071 far-field nodes at
         65 nodes: 1.2-1.3 ms against 2.2-2.3 ms for SuperLU's LU), else, or where a pivot is not
         positive, SuperLU.
+    dense_split : bool
+        ``dense``'s columns are the non-cavitated window nodes, then the cavitated ones (each
+        in window order), instead of the window order: no column gather of the dense block.
     """
 
     def __init__(
@@ -791,6 +801,7 @@ class _SchurPreconditioner:
         m: int,
         exact_border: bool,
         far_field: tuple[FloatArray, np.ndarray] | None = None,
+        dense_split: bool = False,
     ) -> None:
         size = jac.shape[0]
         keep = ~cavitated
@@ -803,13 +814,24 @@ class _SchurPreconditioner:
         f = np.flatnonzero(sparse_part)
         self.f, self.z, self.c = f, z, c
         self.cav_cols = window[cavitated]
-        self.dense_zc = np.ascontiguousarray(dense[:, cavitated])
+        if dense_split:
+            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:])
+        else:
+            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated])
         blocks = _split_blocks(sp.csr_matrix(jac), f, z, c)
         self.a_fc = blocks.sparse(0, 2, (f.size, c.size))
         self.a_zc = blocks.sparse(1, 2, (z.size, c.size))
         a_zf = blocks.sparse(1, 0, (z.size, f.size))
-        a_zz = blocks.dense(1, 1, (z.size, z.size))
-        a_zz[:n_w, :n_w] += dense[:, keep]
+        # a large complement is assembled and factorised in single precision (about twice as
+        # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
+        # accuracy)
+        self.single = z.size > _SINGLE_SCHUR_ABOVE
+        schur = np.empty((z.size, z.size), dtype=np.float32 if self.single else float)
+        schur[:n_w, :n_w] = dense_keep
+        schur[:n_w, n_w:] = 0.0
+        schur[n_w:] = 0.0
+        zz_rows, zz_cols, zz_vals = blocks.triplets(1, 1)
+        schur[zz_rows, zz_cols] += zz_vals  # positions are unique (duplicates summed)
         self.lu_ff: Any = None
         if far_field is not None:
             row_scale, rank = far_field
@@ -836,16 +858,10 @@ class _SchurPreconditioner:
         if nz_cols.size:
             y = self.lu_ff.solve(blocks.dense_columns(0, 1, f.size, nz_cols))
         self.y = y
-        schur = a_zz
         if nz_cols.size:
             schur[:, nz_cols] -= a_zf @ y
         self.a_zf = a_zf
         self.n_w = n_w
-        # a large complement is factorised in single precision (about twice as fast; it only
-        # preconditions: GMRES on the exact double-precision Jacobian sets the accuracy)
-        self.single = schur.shape[0] > _SINGLE_SCHUR_ABOVE
-        if self.single:
-            schur = schur.astype(np.float32)
         self.lu_s = sla.lu_factor(schur, check_finite=False, overwrite_a=True)
 
     @property
@@ -905,13 +921,6 @@ class _Blocks:
         """Block (gr, gc) as (rows, columns, values), positions within the groups."""
         k = self._pick(gr, gc)
         return self.row[k], self.col[k], self.val[k]
-
-    def dense(self, gr: int, gc: int, shape: tuple[int, int]) -> FloatArray:
-        """Block (gr, gc) as a dense array (the matrix's entries are unique)."""
-        k = self._pick(gr, gc)
-        out = np.zeros(shape)
-        out[self.row[k], self.col[k]] = self.val[k]
-        return out
 
     def columns(self, gr: int, gc: int) -> np.ndarray:
         """Sorted positions of the columns of block (gr, gc) that hold an entry."""
@@ -991,15 +1000,31 @@ def _hamrock_dowson_central(prob: SteadyProblem) -> float:
 
 def _window(prob: SteadyProblem, it: _Iterate, interior_mask: np.ndarray) -> np.ndarray:
     """Return flat indices of the dense-elastic window: the pressurised contact, dilated."""
-    from scipy.ndimage import binary_dilation
-
     n = prob.grid.n
     p = it.pressure
     core = p > _WINDOW_PRESSURE * float(p.max()) if p.max() > 0 else np.zeros_like(p, dtype=bool)
     core |= it.film < 4.0 * prob.h0 if prob.floor else False
     margin = max(2, n // _WINDOW_MARGIN_DIV)
-    win = binary_dilation(core, iterations=margin) & interior_mask
+    win = _dilate(core, margin) & interior_mask
     return np.flatnonzero(win.ravel())
+
+
+def _dilate(mask: np.ndarray, steps: int) -> np.ndarray:
+    """Return ``mask`` grown by ``steps`` grid lines in the four axis directions (a diamond).
+
+    ``scipy.ndimage.binary_dilation(mask, iterations=steps)`` with its default cross, by array
+    shifts (0.016 ms against 0.058 ms at 65 nodes, 0.043 against 0.22 ms at 129; the same
+    result, unit-tested).
+    """
+    out = np.array(mask, dtype=bool)
+    for _ in range(steps):
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        out = grown
+    return out
 
 
 def _newton(

@@ -269,3 +269,15 @@ def test_the_gmres_forcing_term_follows_the_distance_to_the_convergence_test() -
     assert _forcing(5e-7, target) == pytest.approx(0.1)  # already below the target
     assert _forcing(0.0, target) == 1e-3 and _forcing(1.0, 0.0) == 1e-3
     assert _forcing(float("nan"), target) == 1e-3
+
+
+@pytest.mark.parametrize(("n", "steps"), [(17, 1), (65, 2), (129, 4)])
+def test_the_window_dilation_equals_scipys_binary_dilation(n: int, steps: int) -> None:
+    from scipy.ndimage import binary_dilation
+
+    from hipwear.ehl import _dilate
+
+    rng = np.random.default_rng(n)
+    mask = rng.random((n, n)) < 0.02
+    mask[0, 3] = mask[n - 1, n - 1] = True  # on the edges
+    assert np.array_equal(_dilate(mask, steps), binary_dilation(mask, iterations=steps))
