@@ -85,8 +85,8 @@ _STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 # the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
-# of 1e-2; a 129-node wear update 29.9 against 37.5 s, a 65-node one 7 % faster, as many GMRES
-# iterations: the window's dense LU grows with its size cubed)
+# of 1e-2; a 129-node wear update 29.9 against 37.5 s, as many GMRES iterations: the window's
+# dense LU grows with its size cubed; at 65 nodes the same time, 1 MC in 43.7 s with either)
 _WINDOW_PRESSURE = 3e-2
 _WINDOW_MARGIN_DIV = 32  # ... dilated by n // this many nodes (at least 2)
 

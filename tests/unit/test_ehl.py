@@ -118,6 +118,12 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     precond = _SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
     b = rng.random(m + 3)
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
+    # the solver's layout: the dense columns split into non-cavitated, then cavitated window nodes
+    split = np.concatenate([dense[:, ~cavitated], dense[:, cavitated]], axis=1)
+    same = _SchurPreconditioner(
+        jac, window, cavitated, split, cavitated_all, m, exact_border=True, dense_split=True
+    )
+    np.testing.assert_allclose(same.solve(b), precond.solve(b), rtol=1e-12, atol=1e-14)
 
 
 def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
