@@ -1,4 +1,4 @@
-"""Sparse Cholesky solves of the far-field Reynolds block, in a fixed nested-dissection order.
+"""Sparse Cholesky solves of the far-field Reynolds block, in a fixed minimum-degree order.
 
 The dense-window preconditioner of :mod:`hipwear.ehl` factorises, at every rebuild, the local
 Jacobian of the fluid nodes outside its window: dr/dP of the Poiseuille terms alone (the wedge
@@ -144,7 +144,6 @@ class ScaledSymmetricSolver:
         data = -val[upper] / self.scale[row[upper]]
         self.chol = SparseCholesky(indptr, pr[upper][by_col], data[by_col])
         self.perm = perm
-        self.shape = (n, n)
 
     @property
     def nbytes(self) -> int:
