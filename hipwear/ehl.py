@@ -40,6 +40,7 @@ import scipy.sparse.linalg as spl
 
 from ._kernels import reynolds as reynolds_kernels
 from ._kernels.elastic import gather_influence
+from ._parallel import start
 from .cholesky import ScaledSymmetricSolver, grid_elimination_rank
 from .errors import ConvergenceError, FilmCollapseError, InvalidParameterError
 from .grid import CupGrid, FloatArray
@@ -646,26 +647,34 @@ class _NewtonSolver:
         # columns: the non-cavitated window nodes, then the cavitated ones (``dense_split``);
         # every row is written below (fluid or floor)
         columns = np.concatenate([window[~cav], window[cav]])
-        dense = np.empty((active_kind.size, win_red.size))
         wf = active_kind == FLUID
+        wfl = active_kind == FLOOR
+        dh_dep = dep = rows_wf = None
         if np.any(wf):
             dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
             dep = np.unique(dh_w.indices)
             dh_dep = dh_w[:, dep]
             rows_wf = np.flatnonzero(wf)
-            for start in range(0, window.size, _DENSE_BLOCK):
-                cols = slice(start, start + _DENSE_BLOCK)
-                dense[rows_wf, cols] = dh_dep @ self._dense_elastic(dep, columns[cols])
-        wfl = active_kind == FLOOR
-        if np.any(wfl):
-            blk = self._dense_elastic(window[~cav][wfl], columns)
-            blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
-            dense[wfl] = blk
+
+        def dense_block() -> FloatArray:
+            dense = np.empty((active_kind.size, win_red.size))
+            if dh_dep is not None and dep is not None:
+                for first in range(0, window.size, _DENSE_BLOCK):
+                    cols = slice(first, first + _DENSE_BLOCK)
+                    dense[rows_wf, cols] = dh_dep @ self._dense_elastic(dep, columns[cols])
+            if np.any(wfl):
+                blk = self._dense_elastic(window[~cav][wfl], columns)
+                blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
+                dense[wfl] = blk
+            return dense
+
+        # the dense block on the helper thread while the sparse part is factorised here
+        dense_future = start(dense_block)
         return _SchurPreconditioner(
             lin.local_jacobian(),
             win_red,
             cav,
-            dense,
+            dense_future,
             np.flatnonzero(it.kind == CAVITATED),
             self.interior.size,
             exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
@@ -769,8 +778,10 @@ class _SchurPreconditioner:
         Reduced indices of the window nodes.
     cavitated : ndarray of bool
         Which window nodes are cavitated.
-    dense : ndarray (number of non-cavitated window nodes, window.size)
-        Elastic block of the non-cavitated window rows over all window columns.
+    dense : ndarray (number of non-cavitated window nodes, window.size), or a future of one
+        Elastic block of the non-cavitated window rows over all window columns; a future
+        (:func:`hipwear._parallel.start`: computed on the helper thread) is waited for only
+        after the sparse part is factorised.
     cavitated_all : ndarray of int
         Reduced indices of all cavitated nodes (identity rows of ``jac``).
     m : int
@@ -814,24 +825,10 @@ class _SchurPreconditioner:
         f = np.flatnonzero(sparse_part)
         self.f, self.z, self.c = f, z, c
         self.cav_cols = window[cavitated]
-        if dense_split:
-            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:])
-        else:
-            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated])
         blocks = _split_blocks(sp.csr_matrix(jac), f, z, c)
         self.a_fc = blocks.sparse(0, 2, (f.size, c.size))
         self.a_zc = blocks.sparse(1, 2, (z.size, c.size))
         a_zf = blocks.sparse(1, 0, (z.size, f.size))
-        # a large complement is assembled and factorised in single precision (about twice as
-        # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
-        # accuracy)
-        self.single = z.size > _SINGLE_SCHUR_ABOVE
-        schur = np.empty((z.size, z.size), dtype=np.float32 if self.single else float)
-        schur[:n_w, :n_w] = dense_keep
-        schur[:n_w, n_w:] = 0.0
-        schur[n_w:] = 0.0
-        zz_rows, zz_cols, zz_vals = blocks.triplets(1, 1)
-        schur[zz_rows, zz_cols] += zz_vals  # positions are unique (duplicates summed)
         self.lu_ff: Any = None
         if far_field is not None:
             row_scale, rank = far_field
@@ -858,6 +855,22 @@ class _SchurPreconditioner:
         if nz_cols.size:
             y = self.lu_ff.solve(blocks.dense_columns(0, 1, f.size, nz_cols))
         self.y = y
+        if not isinstance(dense, np.ndarray):
+            dense = dense.result()  # computed on the helper thread meanwhile
+        if dense_split:
+            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:])
+        else:
+            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated])
+        # a large complement is assembled and factorised in single precision (about twice as
+        # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
+        # accuracy)
+        self.single = z.size > _SINGLE_SCHUR_ABOVE
+        schur = np.empty((z.size, z.size), dtype=np.float32 if self.single else float)
+        schur[:n_w, :n_w] = dense_keep
+        schur[:n_w, n_w:] = 0.0
+        schur[n_w:] = 0.0
+        zz_rows, zz_cols, zz_vals = blocks.triplets(1, 1)
+        schur[zz_rows, zz_cols] += zz_vals  # positions are unique (duplicates summed)
         if nz_cols.size:
             schur[:, nz_cols] -= a_zf @ y
         self.a_zf = a_zf

@@ -16,6 +16,8 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    < 0.1 %; with the start-state rule early updates take 2 cycles, 3 before it.  Carrying the
    films over with the new wear gap added, or re-seating the head guess by it, made that worse
    and was dropped.);
+   the first of these cycles settles the start-up transient of the changed gap and is solved to
+   the looser ``CycleSolver.settling_tolerance`` (1e-5);
 2. the wear of that periodic cycle is accumulated per time step on the cup grid and, through
    Q(t_k), on the head grid (:class:`hipwear.wear.CycleWearAccumulator`);
 3. the geometry is updated with DN times the cycle maps (DN = ``WearLaw.update_interval``; the
@@ -317,11 +319,12 @@ class Simulation:
         reference = None if restart is None else restart.record
         ref_volume = None if restart is None else restart.cycle_volume_m3
         solved = 0
+        new_geometry = initial is not None  # the restart cycle was solved before the last update
         while True:
             self._run_volumes = []
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
-                result = self.solver.run(initial=initial, reference=reference)
+                result = self.solver.run(initial=initial, reference=reference, new_geometry=new_geometry)
             except ConvergenceError as exc:
                 raise SimulationError(
                     f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
@@ -340,6 +343,7 @@ class Simulation:
                     list(self.history),
                 )
             initial, reference, ref_volume = result.steps, result.last, volumes[-1]
+            new_geometry = False
         wear = self._cycle_wear(self._run_rates)
         self._cycle_volume = volumes[-1]
         return result, wear, solved

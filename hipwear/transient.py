@@ -278,6 +278,7 @@ class CycleSolver:
         periodic_tolerance: float = 0.01,
         step_tolerance: float | None = 1e-6,
         load_tolerance: float | None = 1e-4,
+        settling_tolerance: float | None = 1e-5,
         max_step_iterations: int | None = 40,
         kernel: Any = None,
         callback: StepCallback | None = None,
@@ -290,6 +291,13 @@ class CycleSolver:
         if not (math.isfinite(periodic_tolerance) and 0.0 < periodic_tolerance < 1.0):
             raise InvalidParameterError(
                 f"periodic_tolerance = {periodic_tolerance!r} must lie in (0, 1) (relative change)"
+            )
+        if settling_tolerance is not None and not (
+            math.isfinite(settling_tolerance) and 0.0 < settling_tolerance < 1.0
+        ):
+            raise InvalidParameterError(
+                f"settling_tolerance = {settling_tolerance!r} must lie in (0, 1) (a relative residual) "
+                "or be None"
             )
         limit_heap_growth()  # long runs: freed factorisations go back to the OS (hipwear._memory)
         self.params = HipParams.from_dict(params.to_dict())
@@ -305,6 +313,7 @@ class CycleSolver:
         self.n_steps = int(n_steps)
         self.max_cycles = int(max_cycles)
         self.periodic_tolerance = float(periodic_tolerance)
+        self.settling_tolerance = settling_tolerance
         self.callback = callback
         self.gap = gap
         self.time_step = profile.period / self.n_steps
@@ -351,7 +360,11 @@ class CycleSolver:
         self.problem.extra_film = gap / self.problem.clearance
 
     def run(
-        self, initial: tuple[SteadyResult, ...] | None = None, reference: CycleRecord | None = None
+        self,
+        initial: tuple[SteadyResult, ...] | None = None,
+        reference: CycleRecord | None = None,
+        *,
+        new_geometry: bool = False,
     ) -> CycleResult:
         """Compute cycles until periodic.
 
@@ -367,6 +380,9 @@ class CycleSolver:
             The record of the cycle ``initial`` came from.  The first cycle is then tested for
             periodicity against it, so that after a small geometry update one cycle can suffice
             (model.md 11 item 4: "1-2 warm after an update").  Needs ``initial``.
+        new_geometry : bool
+            ``initial`` was solved with another geometry (before a wear update): the first cycle
+            is then a settling cycle, solved to ``settling_tolerance``.  Needs ``initial``.
 
         Returns
         -------
@@ -389,6 +405,8 @@ class CycleSolver:
             )
         if reference is not None and initial is None:
             raise InvalidParameterError("reference needs initial: the cycle it describes")
+        if new_geometry and initial is None:
+            raise InvalidParameterError("new_geometry needs initial: the other geometry's cycle")
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
         if guesses is None:
@@ -405,11 +423,17 @@ class CycleSolver:
         for cycle in range(self.max_cycles):
             # the state this cycle starts from (none for a cold cycle whose step 0 is steady)
             start = None if cycle == 0 and first is not None else previous
+            num = self.problem.params.numerics
+            step_tolerance = num.tolerance
+            if cycle == 0 and new_geometry and self.settling_tolerance is not None:
+                num.tolerance = max(step_tolerance, self.settling_tolerance)
             try:
                 steps = self.advance_cycle(previous, guesses, cycle, first if cycle == 0 else None)
             except ConvergenceError as exc:
                 partial = self._result(records, [], False, t_start) if records else None
                 raise ConvergenceError(str(exc), partial) from exc
+            finally:
+                num.tolerance = step_tolerance
             previous = steps[-1]
             record = CycleRecord.from_steps(cycle, self.times, steps)
             before = records[-1] if records else reference

@@ -212,6 +212,50 @@ def test_after_a_geometry_change_the_corrected_warm_starts_save_newton_iteration
     np.testing.assert_allclose(last.p_max_pa, plain_last.p_max_pa, rtol=1e-5)
 
 
+def test_the_settling_cycle_after_a_geometry_change_is_solved_to_the_settling_tolerance(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """``new_geometry=True``: the first cycle's steps stop at the looser settling tolerance, the
+    later cycles at the step tolerance, and the periodic cycle is the one found without it."""
+    built, result = cycle
+    grid = built.grid
+    along = np.tensordot(np.array([0.0, 1.0, 0.0]), grid.r_hat, axes=1)
+    edge = math.cos(math.radians(25.0))
+    gap = 30e-9 * np.clip((along - edge) / (1.0 - edge), 0.0, None)
+
+    def run(new_geometry: bool) -> tuple[CycleResult, list[tuple[int, float]]]:
+        seen: list[tuple[int, float]] = []
+        solver = CycleSolver(
+            _params(),
+            load_profile("prosim"),
+            STEPS,
+            kernel=built.problem.kernel,
+            gap=lambda t: gap,
+            settling_tolerance=1e-4,
+            callback=lambda k, c, res: seen.append((c, res.residual_reduction)),
+        )
+        out = solver.run(initial=result.steps, reference=result.last, new_geometry=new_geometry)
+        assert solver.problem.params.numerics.tolerance == pytest.approx(1e-6)  # restored after the run
+        return out, seen
+
+    settled, seen = run(True)
+    plain, seen_plain = run(False)
+    assert len(settled.cycles) >= 2  # the 30 nm cap is not a change one cycle absorbs
+    first = np.array([r for c, r in seen if c == 0])
+    later = np.array([r for c, r in seen if c > 0])
+    assert np.all(first <= 1e-4) and np.any(first > 1e-6)
+    assert np.all(later <= 1e-6)
+    assert all(r <= 1e-6 for _, r in seen_plain)
+    np.testing.assert_allclose(settled.last.h_central_m, plain.last.h_central_m, rtol=1e-3)
+    np.testing.assert_allclose(settled.last.p_max_pa, plain.last.p_max_pa, rtol=1e-3)
+
+
+def test_new_geometry_needs_the_other_geometrys_cycle() -> None:
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS)
+    with pytest.raises(InvalidParameterError, match="new_geometry needs initial"):
+        solver.run(new_geometry=True)
+
+
 def test_a_failed_step_is_retried_as_two_half_steps(
     cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -346,6 +390,9 @@ def test_the_coarse_cycle_of_a_cold_start_keeps_at_most_the_coarse_budget(
         ({"max_cycles": 1}, "max_cycles"),
         ({"periodic_tolerance": 0.0}, "periodic_tolerance"),
         ({"kinematics": "euler"}, "kinematics"),
+        ({"settling_tolerance": 0.0}, "settling_tolerance"),
+        ({"settling_tolerance": 1.5}, "settling_tolerance"),
+        ({"settling_tolerance": math.nan}, "settling_tolerance"),
     ],
 )
 def test_bad_arguments_are_refused(kwargs: dict[str, object], match: str) -> None:
