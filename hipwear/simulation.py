@@ -200,7 +200,9 @@ class Simulation:
         Prebuilt elastic kernel for the grid (reused across simulations).
     step_callback : callable, optional
         ``step_callback(step_index, cycle_index, result)`` after every converged time step (UI
-        streaming of the film while a cycle runs).
+        streaming of the film while a cycle runs), in march order: the cycles after the first
+        update begin in the swing phase (``CycleSolver.warm_start_step``, ProSim step 62), so
+        ``step_index`` runs 62, ..., 99, 0, ..., 61 there.
 
     Raises
     ------
@@ -254,6 +256,7 @@ class Simulation:
         self._cycle_volume = math.nan
         self._run_volumes: list[float] = []
         self._run_rates: list[FloatArray] = []
+        self._run_cycle = -1  # the cycle index of the solver run whose steps are arriving
 
     # ------------------------------------------------------------------ properties
     @property
@@ -284,11 +287,13 @@ class Simulation:
         return self.state.depth_on_cup(self.profile.rotation(t))
 
     def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
+        # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase)
         rate = wear_rate(result.pressure, result.film, self._speeds[k], self.wear)
-        if k == 0:
+        if cycle != self._run_cycle:
+            self._run_cycle = cycle
             self._run_volumes.append(0.0)
-            self._run_rates = []
-        self._run_rates.append(rate)
+            self._run_rates = [np.zeros(0)] * self.settings.steps
+        self._run_rates[k] = rate
         self._run_volumes[-1] += float(np.sum(rate * self.grid.node_area)) * self.time_step
         if self.step_callback is not None:
             self.step_callback(k, cycle, result)
@@ -322,6 +327,7 @@ class Simulation:
         new_geometry = initial is not None  # the restart cycle was solved before the last update
         while True:
             self._run_volumes = []
+            self._run_cycle = -1
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
                 result = self.solver.run(initial=initial, reference=reference, new_geometry=new_geometry)

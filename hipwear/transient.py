@@ -20,6 +20,20 @@ pays for it at every step (Head 28, 65 nodes, updates 2-4 of a run: 526-574 Newt
 in the first cycle after an update against 258-266 corrected, 12.3 s against 6.0 s; the
 second cycle 177-183 against 137-145).
 
+Warm cycles begin in the swing phase: a run from ``initial`` marches each cycle from
+``warm_start_step`` (the first step of the longest stretch at the smallest load; ProSim: step 62
+of 100, 300 N), in the order s, ..., n - 1, 0, ..., s - 1, from the state of step s - 1.  After
+a wear update the old film is the squeeze term's previous film of the first step; the start-up
+transient this leaves decays by about e per 15 steps in stance and swing alike, and marched from
+the swing it decays where the steps are cheap (a small contact) and has faded by the stance
+phase, so the next cycle's stance steps start from warm starts that carry little of it (65
+nodes, updates 2-7: that cycle's Newton iterations 114-120 against 131-138 from step 0, the
+update 8 % faster).  The periodic solution does not depend on the phase the march starts from;
+the cycle accepted at the 1 % tolerance does, within what that tolerance allows (Head 28, cup
+volume: 1 MC at 65 nodes 0.0331108 mm^3 against 0.0331085 from step 0, and 0.0331019-0.0331020
+for both with a 1e-4 periodicity tolerance; 33 nodes, 10 steps, 2 updates: 0.0088183 against
+0.0088216, and 0.0088145 for both with 1e-5).
+
 Grid sequencing: a cold start on a grid finer than 65 nodes first makes the cycle periodic on
 the grid with half the intervals (recursively), then takes each of its steps, interpolated, as
 the warm start of the same step of the first fine cycle, whose step 0 follows the coarse cycle's
@@ -80,6 +94,7 @@ __all__ = [
     "periodicity_change",
     "prescribed_state",
     "solve_transient_step",
+    "swing_start",
 ]
 
 log = logging.getLogger(__name__)
@@ -143,6 +158,33 @@ def prescribed_state(problem: SteadyProblem, eccentricity_m: Any, pressure_pa: A
         kernel=problem.kernel_name,
         n_floor_nodes=0,
     )
+
+
+def swing_start(load_magnitude: Any, within: float = 0.05) -> int:
+    """Return the first step of the longest run of lightly loaded steps (the swing phase).
+
+    Parameters
+    ----------
+    load_magnitude : array_like (n_steps,)
+        |F| at each step (N).
+    within : float
+        A step is lightly loaded when |F| <= (1 + within) min |F|.  The runs wrap around the cycle
+        end (ProSim: steps 62-99 and 0 at 300 N, so step 62).
+    """
+    f = np.asarray(load_magnitude, dtype=float)
+    light = f <= (1.0 + within) * float(f.min())
+    if light.all():
+        return 0
+    n = f.size
+    best, best_len = 0, -1
+    for k in range(n):
+        if light[k] and not light[k - 1]:  # a run begins at k (k - 1 wraps to the last step)
+            length = 0
+            while length < n and light[(k + length) % n]:
+                length += 1
+            if length > best_len:
+                best, best_len = k, length
+    return best
 
 
 def corrected_guess(guess: SteadyResult, before: SteadyResult, solved: SteadyResult) -> SteadyResult:
@@ -243,6 +285,12 @@ class CycleSolver:
         4 significant digits (33 nodes, measured), far inside the 1 % periodicity test, and the
         Newton stall a 1e-8 residual met at the 3 kN peak (248 iterations instead of 21) is
         avoided; the issue's load-error bound is 1e-3.
+    warm_start_step : int or None
+        The step a warm :meth:`run` (from ``initial``) begins its cycles with; None: the step of
+        the smallest load (ProSim: step 62 of 100, the start of the swing phase).  The start-up
+        transient of a changed geometry (the old film is the squeeze term's previous film) then
+        decays over the lightly loaded swing, where a step is cheap, and is gone by the stance
+        phase (module docstring).
     max_step_iterations : int or None
         Newton iterations per attempt (replacing ``params.numerics.max_iterations``; None keeps
         it).  A warm-started step converges in 1-25 iterations; after this many the solver's own
@@ -279,6 +327,7 @@ class CycleSolver:
         step_tolerance: float | None = 1e-6,
         load_tolerance: float | None = 1e-4,
         settling_tolerance: float | None = 1e-5,
+        warm_start_step: int | None = None,
         max_step_iterations: int | None = 40,
         kernel: Any = None,
         callback: StepCallback | None = None,
@@ -321,6 +370,17 @@ class CycleSolver:
         self.times: FloatArray = samples["t"]
         self.loads: FloatArray = samples["F"]
         self.omegas: FloatArray = samples["omega"]
+        if warm_start_step is None:
+            warm_start_step = swing_start(np.linalg.norm(self.loads, axis=1))
+        if not (
+            isinstance(warm_start_step, (int, np.integer))
+            and not isinstance(warm_start_step, bool)
+            and 0 <= warm_start_step < self.n_steps
+        ):
+            raise InvalidParameterError(
+                f"warm_start_step = {warm_start_step!r} must be a step index in [0, {self.n_steps})"
+            )
+        self.warm_start_step = int(warm_start_step)
         self.problem = SteadyProblem(
             self.params, self.loads[0], self.omegas[0], kernel=kernel, time_step=self.time_step
         )
@@ -409,6 +469,7 @@ class CycleSolver:
             raise InvalidParameterError("new_geometry needs initial: the other geometry's cycle")
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
+        begin = 0
         if guesses is None:
             if self.grid.n > SEQUENCE_ABOVE:
                 coarse = self._coarse_cycle().steps
@@ -417,7 +478,8 @@ class CycleSolver:
             else:
                 first = previous = self.steady_start()
         else:
-            previous = guesses[-1]
+            begin = self.warm_start_step
+            previous = guesses[begin - 1]
         records: list[CycleRecord] = []
         steps: list[SteadyResult] = []
         for cycle in range(self.max_cycles):
@@ -428,19 +490,19 @@ class CycleSolver:
             if cycle == 0 and new_geometry and self.settling_tolerance is not None:
                 num.tolerance = max(step_tolerance, self.settling_tolerance)
             try:
-                steps = self.advance_cycle(previous, guesses, cycle, first if cycle == 0 else None)
+                steps = self.advance_cycle(previous, guesses, cycle, first if cycle == 0 else None, begin)
             except ConvergenceError as exc:
                 partial = self._result(records, [], False, t_start) if records else None
                 raise ConvergenceError(str(exc), partial) from exc
             finally:
                 num.tolerance = step_tolerance
-            previous = steps[-1]
+            previous = steps[begin - 1]  # the state the next cycle's first step follows
             record = CycleRecord.from_steps(cycle, self.times, steps)
             before = records[-1] if records else reference
             if before is not None:
                 record = replace(record, change=periodicity_change(before, record, self.floor_m))
             if start is not None:
-                record = replace(record, state_defect=state_defect(start, steps[-1]))
+                record = replace(record, state_defect=state_defect(start, previous))
             records.append(record)
             guesses = steps
             log.info(
@@ -511,45 +573,58 @@ class CycleSolver:
         guesses: list[SteadyResult] | tuple[SteadyResult, ...] | None = None,
         cycle: int = 0,
         first: SteadyResult | None = None,
+        start: int = 0,
     ) -> list[SteadyResult]:
         """Compute the steps of one cycle (no periodicity check).
 
         Parameters
         ----------
         previous : SteadyResult
-            State at the end of the previous cycle (t = period - Dt); step 0 follows it.
+            State at the step before ``start`` (the end of the previous cycle for ``start=0``,
+            t = period - Dt); step ``start`` follows it.
         guesses : sequence of SteadyResult, optional
             Warm starts, one per step (the previous cycle); else each step starts from the last.
         cycle : int
             Cycle number, for messages and the callback.
         first : SteadyResult, optional
             Use this as step 0 instead of solving it (the steady start of the first cycle).
+        start : int
+            The step the march begins with: the steps are solved in the order start, ...,
+            n_steps - 1, 0, ..., start - 1 (one period; :meth:`run`'s warm cycles begin in the
+            swing phase).  The callback sees them in that order.
 
         Returns
         -------
         list of SteadyResult
-            The ``n_steps`` converged steps at ``times``.
+            The ``n_steps`` converged steps at ``times``, in step order (0 first).
         """
-        steps: list[SteadyResult] = []
-        for k in range(self.n_steps):
+        n = self.n_steps
+        if not (isinstance(start, (int, np.integer)) and 0 <= start < n):
+            raise InvalidParameterError(f"start = {start!r} must be a step index in [0, {n})")
+        if first is not None and start != 0:
+            raise InvalidParameterError("a given first step (the steady start) needs start = 0")
+        steps: list[SteadyResult | None] = [None] * n
+        for position in range(n):
+            k = (start + position) % n
             if k == 0 and first is not None:
                 result = first
             else:
                 guess = None
                 if guesses is not None:
                     guess = guesses[k]
-                    if k > 0 and previous is not first:
-                        # moved by step k-1's change since the guesses' cycle (step 0 follows the
-                        # guesses' own last step; a given first step was not solved from a guess)
+                    if position > 0 and previous is not first:
+                        # moved by the change of the step before since the guesses' cycle (the
+                        # march's first step follows the guesses' own step before it; a given
+                        # first step was not solved from a guess)
                         guess = corrected_guess(guess, guesses[k - 1], previous)
                 result = self._step(k, cycle, previous, guess)
-            steps.append(result)
+            steps[k] = result
             previous = result
-            if k % self._trim_every == 0 or k == self.n_steps - 1:
+            if position % self._trim_every == 0 or position == n - 1:
                 trim_heap()  # freed arrays back to the OS: resident memory stays near the live set
             if self.callback is not None:
                 self.callback(k, cycle, result)
-        return steps
+        return [step for step in steps if step is not None]
 
     def _step(self, k: int, cycle: int, previous: SteadyResult, guess: SteadyResult | None) -> SteadyResult:
         t_new = self.times[k] if k > 0 else self.profile.period

@@ -27,6 +27,7 @@ from hipwear.transient import (
     periodicity_change,
     prescribed_state,
     solve_transient_step,
+    swing_start,
 )
 
 GRID = 33
@@ -79,6 +80,40 @@ def test_a_cycle_that_reproduces_its_start_is_repeated_by_the_next(grid: int, st
     record = CycleRecord.from_steps(result.last.index + 1, solver.times, more)
     assert periodicity_change(result.last, record, solver.floor_m) < solver.periodic_tolerance
     assert state_defect(result.steps[-1], more[-1]) < result.last.state_defect
+
+
+def test_swing_start_is_the_first_step_of_the_longest_light_stretch() -> None:
+    loads = load_profile("prosim").sample(100, "exact")["F"]
+    assert swing_start(np.linalg.norm(loads, axis=1)) == 62  # 300 N from step 62 to step 0
+    assert swing_start([5.0, 1.0, 1.0, 4.0, 1.0, 1.0, 1.0, 3.0]) == 4
+    assert swing_start([1.0, 1.0, 5.0, 6.0, 1.0]) == 4  # the run wraps past the cycle's end
+    assert swing_start([2.0, 2.0, 2.0]) == 0
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS)
+    assert solver.warm_start_step == 13  # 20 steps: 300 N from step 13
+    assert CycleSolver(_params(), load_profile("prosim"), STEPS, warm_start_step=0).warm_start_step == 0
+
+
+def test_a_march_from_another_step_of_a_periodic_cycle_repeats_it(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """``advance_cycle(start=s)`` from step s - 1 of the periodic cycle marches s, ..., n - 1, 0,
+    ..., s - 1, returns the steps in step order, and gives the same cycle: the periodic solution
+    does not depend on the phase the march starts from (within the periodicity tolerance)."""
+    solver, result = cycle
+    begin = solver.warm_start_step
+    order: list[int] = []
+    saved = solver.callback
+    solver.callback = lambda k, c, res: order.append(k)
+    try:
+        steps = solver.advance_cycle(result.steps[begin - 1], result.steps, start=begin)
+    finally:
+        solver.callback = saved
+    assert order == [(begin + q) % STEPS for q in range(STEPS)]
+    record = CycleRecord.from_steps(result.last.index + 1, solver.times, steps)
+    assert periodicity_change(result.last, record, solver.floor_m) < solver.periodic_tolerance
+    np.testing.assert_allclose(record.h_central_m, result.last.h_central_m, rtol=1e-2)
+    with pytest.raises(InvalidParameterError, match="start"):
+        solver.advance_cycle(result.steps[-1], result.steps, start=STEPS)
 
 
 def test_every_step_is_load_balanced_in_3d(cycle: tuple[CycleSolver, CycleResult]) -> None:
@@ -393,6 +428,8 @@ def test_the_coarse_cycle_of_a_cold_start_keeps_at_most_the_coarse_budget(
         ({"settling_tolerance": 0.0}, "settling_tolerance"),
         ({"settling_tolerance": 1.5}, "settling_tolerance"),
         ({"settling_tolerance": math.nan}, "settling_tolerance"),
+        ({"warm_start_step": 20}, "warm_start_step"),
+        ({"warm_start_step": -1}, "warm_start_step"),
     ],
 )
 def test_bad_arguments_are_refused(kwargs: dict[str, object], match: str) -> None:
