@@ -285,9 +285,21 @@ class CycleSolver:
         4 significant digits (33 nodes, measured), far inside the 1 % periodicity test, and the
         Newton stall a 1e-8 residual met at the 3 kN peak (248 iterations instead of 21) is
         avoided; the issue's load-error bound is 1e-3.
+    settling_tolerance : float or None
+        Step tolerance of the settling cycle: the first cycle of a :meth:`run` whose ``initial``
+        comes from another geometry (``new_geometry=True``, after a wear update).  Its steps
+        are only warm starts and the start state of the next cycle, and after an update it is
+        not periodic (it carries the start-up transient of the changed gap).  The looser of this
+        and the step tolerance is used; None: the step tolerance.  Default 1e-5, measured (Head
+        28, 65 nodes, updates 2-7): the settling cycle 2.26-2.31 s against 2.74-2.93 s (215-216
+        Newton iterations against 239-262), the next cycle's iterations unchanged, wear volumes
+        within 4e-7 of those with 1e-6 (1e-4: within 3e-5).  When the settling cycle turns out
+        periodic after all (an update that changed little), its wear, from steps solved to this
+        tolerance, is the update's.
     warm_start_step : int or None
-        The step a warm :meth:`run` (from ``initial``) begins its cycles with; None: the step of
-        the smallest load (ProSim: step 62 of 100, the start of the swing phase).  The start-up
+        The step a warm :meth:`run` (from ``initial``) begins its cycles with; None: the first
+        step of the longest stretch at the smallest load (:func:`swing_start`; ProSim: step 62 of
+        100, the start of the swing phase).  The start-up
         transient of a changed geometry (the old film is the squeeze term's previous film) then
         decays over the lightly loaded swing, where a step is cheap, and is gone by the stance
         phase (module docstring).
