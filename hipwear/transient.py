@@ -160,6 +160,13 @@ def prescribed_state(problem: SteadyProblem, eccentricity_m: Any, pressure_pa: A
     )
 
 
+def _step_index(name: str, value: Any, n_steps: int) -> int:
+    """Return ``value`` as a step index in [0, n_steps), or raise a clear error naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < n_steps:
+        raise InvalidParameterError(f"{name} = {value!r} must be a step index in [0, {n_steps})")
+    return int(value)
+
+
 def swing_start(load_magnitude: Any, within: float = 0.05) -> int:
     """Return the first step of the longest run of lightly loaded steps (the swing phase).
 
@@ -384,15 +391,7 @@ class CycleSolver:
         self.omegas: FloatArray = samples["omega"]
         if warm_start_step is None:
             warm_start_step = swing_start(np.linalg.norm(self.loads, axis=1))
-        if not (
-            isinstance(warm_start_step, (int, np.integer))
-            and not isinstance(warm_start_step, bool)
-            and 0 <= warm_start_step < self.n_steps
-        ):
-            raise InvalidParameterError(
-                f"warm_start_step = {warm_start_step!r} must be a step index in [0, {self.n_steps})"
-            )
-        self.warm_start_step = int(warm_start_step)
+        self.warm_start_step = _step_index("warm_start_step", warm_start_step, self.n_steps)
         self.problem = SteadyProblem(
             self.params, self.loads[0], self.omegas[0], kernel=kernel, time_step=self.time_step
         )
@@ -611,8 +610,7 @@ class CycleSolver:
             The ``n_steps`` converged steps at ``times``, in step order (0 first).
         """
         n = self.n_steps
-        if not (isinstance(start, (int, np.integer)) and 0 <= start < n):
-            raise InvalidParameterError(f"start = {start!r} must be a step index in [0, {n})")
+        start = _step_index("start", start, n)
         if first is not None and start != 0:
             raise InvalidParameterError("a given first step (the steady start) needs start = 0")
         steps: list[SteadyResult | None] = [None] * n

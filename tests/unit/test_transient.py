@@ -17,6 +17,7 @@ from hipwear.cycle_records import state_defect
 from hipwear.ehl import SteadyProblem
 from hipwear.errors import ConvergenceError, InvalidParameterError
 from hipwear.gait import GaitProfile, load_profile
+from hipwear.grid import CupGrid
 from hipwear.presets import get_preset
 from hipwear.reference import rigid_squeeze_force, squeeze_eccentricity_history
 from hipwear.transient import (
@@ -218,6 +219,13 @@ def test_corrected_guess_moves_the_warm_start_by_the_change_of_the_step_before(
     np.testing.assert_allclose(out.eccentricity_m, guess.eccentricity_m + shift, rtol=1e-12)
 
 
+def _wear_cap(grid: CupGrid) -> np.ndarray:
+    """A 30 nm wear-like cap (m) in the stance contact: 0 at 25 deg from +y, 30 nm on the axis."""
+    along = np.tensordot(np.array([0.0, 1.0, 0.0]), grid.r_hat, axes=1)
+    edge = math.cos(math.radians(25.0))
+    return 30e-9 * np.clip((along - edge) / (1.0 - edge), 0.0, None)
+
+
 def test_after_a_geometry_change_the_corrected_warm_starts_save_newton_iterations(
     cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -227,10 +235,7 @@ def test_after_a_geometry_change_the_corrected_warm_starts_save_newton_iteration
     import hipwear.transient as transient
 
     built, result = cycle
-    grid = built.grid
-    along = np.tensordot(np.array([0.0, 1.0, 0.0]), grid.r_hat, axes=1)
-    edge = math.cos(math.radians(25.0))
-    gap = 30e-9 * np.clip((along - edge) / (1.0 - edge), 0.0, None)
+    gap = _wear_cap(built.grid)
 
     def first_cycle() -> tuple[int, CycleRecord]:
         solver = CycleSolver(
@@ -253,10 +258,7 @@ def test_the_settling_cycle_after_a_geometry_change_is_solved_to_the_settling_to
     """``new_geometry=True``: the first cycle's steps stop at the looser settling tolerance, the
     later cycles at the step tolerance, and the periodic cycle is the one found without it."""
     built, result = cycle
-    grid = built.grid
-    along = np.tensordot(np.array([0.0, 1.0, 0.0]), grid.r_hat, axes=1)
-    edge = math.cos(math.radians(25.0))
-    gap = 30e-9 * np.clip((along - edge) / (1.0 - edge), 0.0, None)
+    gap = _wear_cap(built.grid)
 
     def run(new_geometry: bool) -> tuple[CycleResult, list[tuple[int, float]]]:
         seen: list[tuple[int, float]] = []
