@@ -39,6 +39,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from ._kernels import reynolds as reynolds_kernels
+from ._kernels.assembly import local_jacobian_csr as assemble_local_jacobian
 from ._kernels.elastic import gather_influence
 from ._parallel import start
 from .cholesky import ScaledSymmetricSolver, grid_elimination_rank
@@ -476,32 +477,26 @@ class _NewtonSolver:
         vals = d_p.data[keep]
         # dr/dX = dr/dH * (-r_hat)
         drdx = -(d_h @ prob.rigid_shape)  # (n_fluid, 3)
-        blocks_r = [rows_red, np.repeat(fluid_pos, 3)]
-        blocks_c = [cols_red, np.tile(np.arange(m, m + 3), fluid_pos.size)]
-        blocks_v = [vals, drdx.ravel()]
         cav_pos = np.flatnonzero(kind == CAVITATED)
-        blocks_r.append(cav_pos)
-        blocks_c.append(cav_pos)
-        blocks_v.append(np.ones(cav_pos.size))
         floor_pos = np.flatnonzero(kind == FLOOR)
-        if floor_pos.size:
-            blocks_r += [floor_pos, np.repeat(floor_pos, 3)]
-            blocks_c += [floor_pos, np.tile(np.arange(m, m + 3), floor_pos.size)]
-            blocks_v += [
-                np.full(floor_pos.size, prob.d00),
-                -prob.rigid_shape[self.interior[floor_pos]].ravel(),
-            ]
         lr = prob.load_rows[:, self.interior] / np.linalg.norm(prob.w_target)
-        blocks_r.append(np.repeat(np.arange(m, m + 3), m))
-        blocks_c.append(np.tile(np.arange(m), 3))
-        blocks_v.append(lr.ravel())
 
         def local_jacobian() -> sp.csr_matrix:
             # assembled only when the preconditioner is (re)built: GMRES applies the triplets
-            return sp.csr_matrix(
-                (np.concatenate(blocks_v), (np.concatenate(blocks_r), np.concatenate(blocks_c))),
-                shape=(m + 3, m + 3),
+            indptr, indices, data = assemble_local_jacobian(
+                m,
+                fluid_pos,
+                rows_red,
+                cols_red,
+                vals,
+                np.ascontiguousarray(drdx),
+                cav_pos,
+                floor_pos,
+                float(prob.d00),
+                np.ascontiguousarray(prob.rigid_shape[self.interior[floor_pos]]),
+                np.ascontiguousarray(lr),
             )
+            return sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3))
 
         return _Linearisation(
             local_jacobian, d_h, fluid_pos, cav_pos, floor_pos, rows_red, cols_red, vals, lr

@@ -167,6 +167,91 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     assert with_chol.nbytes > 0
 
 
+def _coordinate_assembly(m, fluid_pos, rows, cols, vals, drdx, cav_pos, floor_pos, d00, floor_shape, lr):
+    """The local Jacobian from coordinate triplets by scipy (what the CSR kernel replaces)."""
+    import scipy.sparse as sp
+
+    x_cols = np.arange(m, m + 3)
+    r = [rows, np.repeat(fluid_pos, 3), cav_pos, floor_pos, np.repeat(floor_pos, 3), np.repeat(x_cols, m)]
+    c = [cols, np.tile(x_cols, fluid_pos.size), cav_pos, floor_pos, np.tile(x_cols, floor_pos.size)]
+    c.append(np.tile(np.arange(m), 3))
+    v = [vals, drdx.ravel(), np.ones(cav_pos.size), np.full(floor_pos.size, d00), -floor_shape.ravel()]
+    v.append(lr.ravel())
+    out = sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))), shape=(m + 3, m + 3))
+    out.sum_duplicates()
+    return out
+
+
+def _assert_same_csr(a, b) -> None:
+    np.testing.assert_array_equal(a.indptr, b.indptr)
+    np.testing.assert_array_equal(a.indices, b.indices)
+    np.testing.assert_array_equal(a.data, b.data)  # bit for bit: the same entries, the same order
+
+
+def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> None:
+    """The compressed-row kernel gives scipy's CSR of the same triplets bit for bit (rows in any
+    column order within a row, explicit zeros kept), on synthetic rows of every kind and on the
+    linearisation of a converged 33-node solution with floor and cavitated nodes."""
+    import scipy.sparse as sp
+
+    from hipwear._kernels.assembly import local_jacobian_csr
+    from hipwear.ehl import _NewtonSolver, _prolong, _row_scaling
+
+    rng = np.random.default_rng(12)
+    m = 40
+    kinds = rng.integers(0, 3, m)
+    fluid_pos, cav_pos, floor_pos = (np.flatnonzero(kinds == k) for k in (FLUID, CAVITATED, FLOOR))
+    rows, cols = [], []
+    for r in fluid_pos:  # up to 5 distinct columns per fluid row, shuffled
+        picked = rng.permutation(m)[: rng.integers(1, 6)]
+        rows += [r] * picked.size
+        cols += list(picked)
+    rows_a, cols_a = np.array(rows, dtype=np.int64), np.array(cols, dtype=np.int64)
+    vals = rng.normal(size=rows_a.size)
+    vals[::7] = 0.0
+    args = (
+        m,
+        fluid_pos,
+        rows_a,
+        cols_a,
+        vals,
+        rng.normal(size=(fluid_pos.size, 3)),
+        cav_pos,
+        floor_pos,
+        0.37,
+        rng.normal(size=(floor_pos.size, 3)),
+        rng.normal(size=(3, m)),
+    )
+    indptr, indices, data = local_jacobian_csr(*args)
+    assembled = sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3))
+    _assert_same_csr(assembled, _coordinate_assembly(*args))
+
+    result = _solve(33, True)
+    params = get_preset("head28")
+    params.numerics.grid = 33
+    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
+    solver = _NewtonSolver(prob)
+    pressure, ecc = _prolong(result, prob)
+    it = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, prob.film(pressure, ecc)))
+    lin = solver.linearise(it)
+    assert lin.floor_pos.size > 0 and lin.cav_pos.size > 0
+    interior = prob.interior
+    reference = _coordinate_assembly(
+        interior.size,
+        lin.fluid_pos,
+        lin.rows_red,
+        lin.cols_red,
+        lin.vals,
+        -(lin.d_h @ prob.rigid_shape),
+        lin.cav_pos,
+        lin.floor_pos,
+        prob.d00,
+        prob.rigid_shape[interior[lin.floor_pos]],
+        lin.load_rows,
+    )
+    _assert_same_csr(lin.local_jacobian(), reference)
+
+
 def test_grid_sequencing_matches_a_cold_continuation_on_the_same_grid() -> None:
     """Above 65 nodes a cold start begins on the coarser grid; the answer must not depend on it."""
     params = get_preset("head28")
