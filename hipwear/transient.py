@@ -101,8 +101,6 @@ log = logging.getLogger(__name__)
 
 MIN_STEPS = 8
 _NEW_FLUID = 1e-3  # corrected_guess: a cavitated guess node turns fluid above this share of p_max
-_TRIM_SMALL_GRID = 65  # up to this many nodes the heap is trimmed every _TRIM_EVERY_SMALL steps ...
-_TRIM_EVERY_SMALL = 8  # ... (a trim costs 0.7-0.9 ms, 3 % of a 65-node step; above, every step)
 _MAX_HALVINGS = 3  # a failed step is retried as 2, then 4, then 8 sub-steps
 # What the coarse periodic cycle of a grid-sequenced cold start may keep (MB).  Measured, cold
 # 129-node cycle (the coarse stage of a 257-node run), loaded machine: peak resident memory
@@ -400,7 +398,6 @@ class CycleSolver:
         self.memory = SolveMemory(memory_budget_mb)
         self.problem.memory = self.memory
         self.floor_m = num.floor_thickness_m if num.floor else None
-        self._trim_every = _TRIM_EVERY_SMALL if self.problem.grid.n <= _TRIM_SMALL_GRID else 1
 
     @property
     def grid(self) -> CupGrid:
@@ -630,8 +627,8 @@ class CycleSolver:
                 result = self._step(k, cycle, previous, guess)
             steps[k] = result
             previous = result
-            if position % self._trim_every == 0 or position == n - 1:
-                trim_heap()  # freed arrays back to the OS: resident memory stays near the live set
+            if position == n - 1:
+                trim_heap()  # once per cycle: freed heap pages back to the OS (hipwear._memory)
             if self.callback is not None:
                 self.callback(k, cycle, result)
         return [step for step in steps if step is not None]
