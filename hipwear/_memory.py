@@ -17,13 +17,13 @@ Measured peaks of that 129-node cycle (session 7): 3.30 GB (neither), 2.83 GB (t
 (4 MiB only), **1.85 GB (both, a trim after every step)**, 1.61 GB with a 128 KiB threshold, which
 however slowed the 257-node steady solve by 40-55 % (every grid-sized temporary an mmap with page
 faults; 4 MiB: no change, 9.7-10.3 against 9.9 s on a loaded machine).  A trim after every step
-made the next step fault its heap pages in again: a 15 MC run at 129 nodes spent 1426 s of its
-4991 s in the kernel (289 million minor page faults).  Once per cycle instead (session 14, 129
-nodes, cold start and 2 wear updates): updates 2-3 44.5 against 53.6 s, system time 13.9 against
-24.2 s, peak resident memory 1.48 against 1.44 GB; at 65 nodes (a trim every 8 steps before)
-27.2-27.6 against 27.4-28.2 s for updates 2-10.  (A 256 MiB threshold as well: 39.5-42.4 s, but
-1.60-1.62 GB.)  A threshold the user sets (``MALLOC_MMAP_THRESHOLD_``) is left alone; elsewhere
-than glibc both calls do nothing.
+made the next step fault its heap pages in again: a 15 MC run at 129 nodes spent 1426 of its
+5620 CPU seconds in the kernel (289 million minor page faults).  Once per cycle instead (session
+14, 129 nodes, cold start and 2 wear updates): updates 2-3 44.5 against 53.6 s, system time 13.9
+against 24.2 s, peak resident memory 1.48 against 1.44 GB; at 65 nodes (a trim every 8 steps
+before) 27.2-27.6 against 27.4-28.2 s for updates 2-10.  (With a 256 MiB threshold, trimmed once
+per update or never: 42.4 and 39.5 s, but 1.62 and 1.60 GB.)  A threshold the user sets
+(``MALLOC_MMAP_THRESHOLD_``) is left alone; elsewhere than glibc both calls do nothing.
 """
 
 from __future__ import annotations
