@@ -31,7 +31,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeAlias
 
 import numpy as np
 import scipy.linalg as sla
@@ -49,6 +49,7 @@ from .krylov import gmres
 from .params import HipParams, Numerics, OperatingPoint
 from .reference import hamrock_dowson, hertz_ball_in_socket
 from .reynolds import ReynoldsOperator
+from .row_update import RowUpdatedSolver, row_updated
 
 __all__ = [
     "SolveMemory",
@@ -60,6 +61,9 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+# what a Newton direction is preconditioned with: a factorisation, or one with rows replaced
+_Preconditioner: TypeAlias = "_SchurPreconditioner | RowUpdatedSolver"
 
 FLUID, CAVITATED, FLOOR = 0, 1, 2
 
@@ -84,6 +88,7 @@ _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterati
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
 _STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
+_ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 # the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
@@ -170,7 +175,8 @@ class SolveMemory:
     """What a sequence of related solves may reuse: the same time step of successive gait cycles.
 
     Each entry, under a key (the step index), holds the factorised preconditioner of the last
-    Newton iteration of that solve and its reference merit (the convergence scale,
+    Newton iteration of that solve (or its row update, :meth:`_NewtonSolver._row_updated`) and
+    its reference merit (the convergence scale,
     :meth:`_NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of step k barely
     changes from one cycle to the next, so the stored factorisation preconditions the next cycle's
     step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per Newton iteration
@@ -196,7 +202,7 @@ class SolveMemory:
         if not (math.isfinite(budget_mb) and budget_mb >= 0):
             raise InvalidParameterError(f"budget_mb = {budget_mb!r} must be a non-negative number of MB")
         self.budget_bytes = int(budget_mb * 1e6)
-        self._preconditioners: dict[Any, _SchurPreconditioner] = {}
+        self._preconditioners: dict[Any, _Preconditioner] = {}
         self._references: dict[Any, float] = {}
         self.nbytes = 0
 
@@ -209,11 +215,11 @@ class SolveMemory:
         self._references.clear()
         self.nbytes = 0
 
-    def preconditioner(self, key: Any) -> _SchurPreconditioner | None:
+    def preconditioner(self, key: Any) -> _Preconditioner | None:
         """Return the stored preconditioner of ``key`` (None if there is none)."""
         return self._preconditioners.get(key)
 
-    def store_preconditioner(self, key: Any, precond: _SchurPreconditioner) -> None:
+    def store_preconditioner(self, key: Any, precond: _Preconditioner) -> None:
         """Keep ``precond`` under ``key`` (replacing the old one) if the budget allows."""
         self.discard(key)
         if self.nbytes + precond.nbytes <= self.budget_bytes:
@@ -385,6 +391,25 @@ class _Linearisation:
     load_rows: FloatArray
 
 
+@dataclass
+class _KeptPreconditioner:
+    """The preconditioner a Newton solve keeps, with what it was built at.
+
+    ``window``, ``kind``, ``local`` (its local Jacobian) and ``lin`` (the linearisation it was
+    built from) are None for one stored by the same step of the previous cycle.  ``columns``
+    holds the solves M^-1 e_i of its row updates (:meth:`_NewtonSolver._row_updated`) and
+    ``border_mask`` the column mask of their rows outside the window.
+    """
+
+    precond: _Preconditioner
+    window: np.ndarray | None = None
+    kind: np.ndarray | None = None
+    local: sp.csr_matrix | None = None
+    lin: _Linearisation | None = None
+    columns: dict[int, FloatArray] = field(default_factory=dict)
+    border_mask: sp.csr_matrix | None = None
+
+
 class _NewtonSolver:
     """Damped semismooth Newton with a Schur-preconditioned GMRES inner solve."""
 
@@ -396,14 +421,14 @@ class _NewtonSolver:
         self.interior = prob.interior
         self.idx_of = -np.ones(n * n, dtype=np.int64)
         self.idx_of[self.interior] = np.arange(self.interior.size)
-        self._cache: tuple[_SchurPreconditioner, np.ndarray | None, np.ndarray | None] | None = None
+        self._cache: _KeptPreconditioner | None = None
         memory, key = prob.memory, prob.memory_key
         self._memory = memory if memory is not None and key is not None else None
         self._key = key
         stored = None if self._memory is None else self._memory.preconditioner(key)
         if stored is not None:
             # window and kinds unknown (None): kept while GMRES stays fast (see _preconditioner)
-            self._cache = (stored, None, None)
+            self._cache = _KeptPreconditioner(stored)
         self.gmres_iterations = 0
         self.rebuilds = 0
         self._far: tuple[FloatArray, np.ndarray] | None = None
@@ -481,8 +506,13 @@ class _NewtonSolver:
         floor_pos = np.flatnonzero(kind == FLOOR)
         lr = prob.load_rows[:, self.interior] / np.linalg.norm(prob.w_target)
 
+        assembled: list[sp.csr_matrix] = []
+
         def local_jacobian() -> sp.csr_matrix:
-            # assembled only when the preconditioner is (re)built: GMRES applies the triplets
+            # assembled only when a preconditioner is built or updated (once): GMRES applies the
+            # triplets
+            if assembled:
+                return assembled[0]
             indptr, indices, data = assemble_local_jacobian(
                 m,
                 fluid_pos,
@@ -496,7 +526,8 @@ class _NewtonSolver:
                 np.ascontiguousarray(prob.rigid_shape[self.interior[floor_pos]]),
                 np.ascontiguousarray(lr),
             )
-            return sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3))
+            assembled.append(sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3)))
+            return assembled[0]
 
         return _Linearisation(
             local_jacobian, d_h, fluid_pos, cav_pos, floor_pos, rows_red, cols_red, vals, lr
@@ -558,7 +589,7 @@ class _NewtonSolver:
         else:
             sol, info = run_gmres(40, 4)
         self.gmres_iterations = count[0]
-        if self._memory is not None and self._cache is not None and self._cache[1] is None:
+        if self._memory is not None and self._cache is not None and self._cache.window is None:
             if count[0] > _STORED_REBUILD:
                 # stale (built at another iterate or before the state moved): the next Newton
                 # iteration, or else the same step of the next cycle, builds and stores a fresh one
@@ -567,39 +598,126 @@ class _NewtonSolver:
         dp[self.interior] = sol[:m]
         return dp.reshape(self.n, self.n), sol[m:]
 
-    def _preconditioner(self, lin: _Linearisation, it: _Iterate, window: np.ndarray) -> _SchurPreconditioner:
+    def _preconditioner(self, lin: _Linearisation, it: _Iterate, window: np.ndarray) -> _Preconditioner:
         """Return the Schur preconditioner, rebuilt only when the active set or window moved.
 
         ``lin.local_jacobian()`` assembles the local (sparse) part of the Jacobian, reduced
         numbering; called only for a rebuild.
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
-        so it is kept while the node kinds are unchanged and GMRES converged quickly last time.
+        so it is kept while GMRES converged quickly last time and the window is unchanged; where
+        nodes changed kind since its build (beyond ``window.size // _KIND_CHANGES``), their rows
+        are replaced (:meth:`_row_updated`) or, for more than ``_ROW_UPDATE_MAX`` of them, it is
+        rebuilt.
         One stored by the same step of the previous cycle (:class:`SolveMemory`; its window and
         kinds are not kept) is used while GMRES needs at most ``_STORED_REBUILD`` iterations
         (:meth:`newton_direction` drops it from the memory otherwise).
         """
         cached = self._cache
         if cached is not None:
-            precond, old_window, old_kind = cached
-            if old_window is None or old_kind is None:
+            if cached.window is None or cached.kind is None:
                 if self.gmres_iterations <= _STORED_REBUILD:
-                    return precond
-            elif (
-                self.gmres_iterations <= _GMRES_REBUILD
-                and np.array_equal(old_window, window)
-                and np.count_nonzero(old_kind != it.kind) <= max(1, window.size // _KIND_CHANGES)
-            ):
-                return precond
+                    return cached.precond
+            elif self.gmres_iterations <= _GMRES_REBUILD and np.array_equal(cached.window, window):
+                flips = np.flatnonzero(cached.kind != it.kind)
+                if flips.size <= max(1, window.size // _KIND_CHANGES):
+                    return cached.precond
+                updated = self._row_updated(cached, lin, flips, it.kind)
+                if updated is not None:
+                    if self._memory is not None:
+                        # the last iteration's preconditioner is what the next cycle's step reuses
+                        self._memory.store_preconditioner(self._key, updated)
+                    return updated
+        kept_lin = None  # the rows a row update replaces: the dense-window preconditioner's only
         if window.size > _DENSE_WINDOW_MAX:
             precond = self._semi_system_preconditioner(lin, it)
         else:
             precond = self._dense_window_preconditioner(lin, it, window)
-        self._cache = (precond, window.copy(), it.kind.copy())
+            kept_lin = lin
+        self._cache = _KeptPreconditioner(
+            precond,
+            window.copy(),
+            it.kind.copy(),
+            None if kept_lin is None else kept_lin.local_jacobian(),
+            kept_lin,
+        )
         self.rebuilds += 1
         if self._memory is not None:
             self._memory.store_preconditioner(self._key, precond)
         return precond
+
+    def _row_updated(
+        self, cached: _KeptPreconditioner, lin: _Linearisation, flips: np.ndarray, kind_now: np.ndarray
+    ) -> RowUpdatedSolver | None:
+        """Return the kept preconditioner with the rows of the nodes ``flips`` made current, or None.
+
+        The rows of the dense-window preconditioner M (:class:`_SchurPreconditioner`): a node
+        outside the window has its local Jacobian row without the couplings to the window's
+        non-cavitated nodes (the dropped border couplings); a window node has its whole local
+        row plus its elastic row over the window columns (fluid: dr/dH times the deformation;
+        floor: the deformation less the self-term the local row holds; cavitated: none).  The
+        rows of the nodes that changed kind since the build are replaced by their rows at
+        ``lin`` through the Woodbury identity (:mod:`hipwear.row_update`), at one solve with M
+        per changed node.  None (rebuild) when more than ``_ROW_UPDATE_MAX`` nodes changed, or
+        when the updated matrix is near singular.  With a window-proportional limit instead
+        (window/25: 5-11 nodes at 65, 20-38 at 129) the solves of the larger updates cost about
+        the builds they saved at 129 nodes, and the stored columns raised the peak memory there
+        by 9 % (README, session 15).
+        """
+        precond, window, kind, local, built = (
+            cached.precond,
+            cached.window,
+            cached.kind,
+            cached.local,
+            cached.lin,
+        )
+        if local is None or window is None or kind is None or built is None:
+            return None
+        if flips.size > _ROW_UPDATE_MAX:
+            return None
+        win_red = self.idx_of[window]
+        if cached.border_mask is None:
+            keep = np.ones(local.shape[1])
+            keep[win_red[kind[win_red] != CAVITATED]] = 0.0
+            cached.border_mask = sp.diags(keep, format="csr")
+        now = lin.local_jacobian()
+        delta = (now[flips] - local[flips]).tolil()
+        in_window = np.isin(flips, win_red)
+        outside = np.flatnonzero(~in_window)
+        if outside.size:
+            border = ((now[flips[outside]] - local[flips[outside]]) @ cached.border_mask).tolil()
+            for a, row in enumerate(outside.tolist()):
+                delta.rows[row], delta.data[row] = border.rows[a], border.data[a]
+        for row in np.flatnonzero(in_window).tolist():
+            node = int(flips[row])
+            change = self._window_elastic_row(lin, node, window, int(kind_now[node])) - (
+                self._window_elastic_row(built, node, window, int(kind[node]))
+            )
+            dense = delta[row].toarray().ravel()
+            dense[win_red] += change
+            nz = np.flatnonzero(dense)
+            delta.rows[row], delta.data[row] = nz.tolist(), dense[nz].tolist()
+        return row_updated(precond, flips, delta.tocsr(), cached.columns)
+
+    def _window_elastic_row(
+        self, lin: _Linearisation, node: int, window: np.ndarray, kind: int
+    ) -> FloatArray:
+        """Return a window node's elastic row in the dense-window preconditioner.
+
+        ``node`` is a reduced index, of kind ``kind`` at the linearisation ``lin``; the row runs
+        over the window columns (:meth:`_dense_window_preconditioner`).
+        """
+        flat = int(self.interior[node])
+        if kind == FLUID:
+            a = int(np.searchsorted(lin.fluid_pos, node))
+            row = lin.d_h[a]
+            dep = np.asarray(row.indices, dtype=np.int64)
+            return np.asarray(row.data @ self._dense_elastic(dep, window))
+        if kind == FLOOR:
+            out = self._dense_elastic(np.array([flat], dtype=np.int64), window)[0]
+            out[np.searchsorted(window, flat)] -= self.prob.d00
+            return out
+        return np.zeros(window.size)
 
     def _semi_system_preconditioner(self, lin: _Linearisation, it: _Iterate) -> _SchurPreconditioner:
         """Return the exact solve of the local Jacobian plus the elastic self-term (semi-system).

@@ -252,6 +252,74 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     _assert_same_csr(lin.local_jacobian(), reference)
 
 
+def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The kept dense-window preconditioner with the rows of the nodes that changed kind replaced
+    (``_NewtonSolver._row_updated``, Woodbury) is, row for row, the one built at the old iterate
+    except at those nodes, and the one built at the new iterate there: 33 nodes, kind changes in
+    the window (fluid -> floor) and outside it (cavitated <-> fluid)."""
+    import hipwear.ehl as ehl
+    from hipwear.ehl import _KeptPreconditioner, _NewtonSolver, _prolong, _row_scaling, _window
+
+    monkeypatch.setattr(ehl, "_ROW_UPDATE_MAX", 10**6)  # any number of changes
+    result = _solve(33, True)
+    params = get_preset("head28")
+    params.numerics.grid = 33
+    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
+    solver = _NewtonSolver(prob)
+    n = prob.grid.n
+
+    def iterate(pressure: np.ndarray, ecc: np.ndarray):
+        return solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, prob.film(pressure, ecc)))
+
+    pressure, ecc = _prolong(result, prob)
+    old = iterate(pressure, ecc)
+    interior_mask = np.zeros((n, n), dtype=bool)
+    interior_mask[1:-1, 1:-1] = True
+    window = _window(prob, old, interior_mask)
+    flat = pressure.ravel()
+    outside = interior_mask.ravel().copy()
+    outside[window] = False
+    rng = np.random.default_rng(3)
+    moved = 0.98 * flat  # fluid -> floor in the window
+    moved[rng.choice(np.flatnonzero(outside & (flat > 0)), 4, replace=False)] = 0.0
+    moved[rng.choice(np.flatnonzero(outside & (flat == 0)), 4, replace=False)] = 1e-3 * flat.max()
+    new = iterate(moved.reshape(n, n), ecc)
+    flips = np.flatnonzero(old.kind != new.kind)
+    in_window = np.isin(flips, solver.idx_of[window])
+    assert in_window.any() and (~in_window).any()
+    assert set(new.kind[flips[in_window]]) == {FLOOR}
+    assert set(old.kind[flips[~in_window]]) | set(new.kind[flips[~in_window]]) == {FLUID, CAVITATED}
+
+    lin_old, lin_new = solver.linearise(old), solver.linearise(new)
+    built_old = solver._dense_window_preconditioner(lin_old, old, window)
+    built_new = solver._dense_window_preconditioner(lin_new, new, window)
+    assert not built_old.single  # double precision: the matrices below are exact
+    kept = _KeptPreconditioner(built_old, window, old.kind.copy(), lin_old.local_jacobian(), lin_old)
+    updated = solver._row_updated(kept, lin_new, flips, new.kind)
+    assert updated is not None and updated.rank == flips.size
+
+    size = prob.interior.size + 3
+
+    def matrix(precond) -> np.ndarray:
+        inverse = np.empty((size, size))
+        unit = np.zeros(size)
+        for j in range(size):
+            unit[j] = 1.0
+            inverse[:, j] = precond.solve(unit)
+            unit[j] = 0.0
+        return np.linalg.inv(inverse)
+
+    m_old, m_new, m_upd = matrix(built_old), matrix(built_new), matrix(updated)
+    others = np.setdiff1d(np.arange(size), flips)
+    scale_new = np.abs(m_new[flips]).max(axis=1, keepdims=True)
+    scale_old = np.abs(m_old[others]).max(axis=1, keepdims=True)
+    assert np.max(np.abs(m_upd[flips] - m_new[flips]) / scale_new) < 1e-9
+    assert np.max(np.abs(m_upd[others] - m_old[others]) / scale_old) < 1e-6
+    assert np.max(np.abs(m_old[flips] - m_new[flips]) / scale_new) > 0.1  # the rows did change
+
+
 def test_grid_sequencing_matches_a_cold_continuation_on_the_same_grid() -> None:
     """Above 65 nodes a cold start begins on the coarser grid; the answer must not depend on it."""
     params = get_preset("head28")

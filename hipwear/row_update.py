@@ -1,0 +1,139 @@
+"""A factorised preconditioner with some of its rows replaced, without refactorising (Woodbury).
+
+The Newton solver of :mod:`hipwear.ehl` keeps a factorised preconditioner M while the iterate
+moves; when a few nodes outside its dense window change kind (fluid, cavitated, floor), their
+rows of the Jacobian change form while M keeps the old ones, and GMRES pays for each stale row.
+With the rows of those nodes F replaced, the preconditioner is
+
+    M' = M + E_F Delta ,   Delta = R_new - R_old  (|F| x N, sparse) ,
+
+E_F the unit columns of F.  The Sherman-Morrison-Woodbury identity (Golub & Van Loan,
+*Matrix Computations*, 4th ed., section 2.1.4) gives its inverse from M's:
+
+    M'^-1 b = y - W (I + Delta W)^-1 Delta y ,   y = M^-1 b ,   W = M^-1 E_F ,
+
+so a solve costs one solve with M, two thin products and an |F| x |F| solve, and the set-up
+|F| solves with M (one per replaced row; the columns are kept for later corrections of the same
+factorisation).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from .grid import FloatArray
+
+__all__ = ["MAX_CAPACITANCE_CONDITION", "Factorised", "RowUpdatedSolver", "row_updated"]
+
+MAX_CAPACITANCE_CONDITION = 1e10  # above this the updated matrix is taken as (nearly) singular
+
+
+class Factorised(Protocol):
+    """A factorised matrix M: ``solve(b)`` returns M^-1 b; ``nbytes`` is the memory it holds."""
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held (bytes)."""
+        ...
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        """Return M^-1 b."""
+        ...
+
+
+class RowUpdatedSolver:
+    """Solve with M + E_F Delta, given a solve with M (module docstring).
+
+    Parameters
+    ----------
+    base : Factorised
+        M (vectors of length N).
+    columns : ndarray, shape (N, r)
+        W = M^-1 E_F.
+    delta : csr_matrix, shape (r, N)
+        New rows minus old rows of the nodes F (in the order of ``columns``).
+    capacitance : tuple
+        ``scipy.linalg.lu_factor`` of I + Delta W.
+    """
+
+    def __init__(
+        self,
+        base: Factorised,
+        columns: FloatArray,
+        delta: sp.csr_matrix,
+        capacitance: tuple[FloatArray, np.ndarray],
+    ) -> None:
+        self.base = base
+        self._w = columns
+        self._delta = delta
+        self._lu = capacitance
+
+    @property
+    def nbytes(self) -> int:
+        """Memory held, M's included (bytes)."""
+        d = self._delta
+        return int(
+            self.base.nbytes
+            + self._w.nbytes
+            + self._lu[0].nbytes
+            + d.data.nbytes
+            + d.indices.nbytes
+            + d.indptr.nbytes
+        )
+
+    @property
+    def rank(self) -> int:
+        """Number of replaced rows."""
+        return int(self._w.shape[1])
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        """Return (M + E_F Delta)^-1 b."""
+        y = self.base.solve(b)
+        t = sla.lu_solve(self._lu, self._delta @ y, check_finite=False)
+        return np.asarray(y - self._w @ t)
+
+
+def row_updated(
+    base: Factorised,
+    rows: np.ndarray,
+    delta: sp.csr_matrix,
+    column_cache: dict[int, FloatArray],
+) -> RowUpdatedSolver | None:
+    """Return the solver of M with the rows ``rows`` changed by ``delta``, or None if that is singular.
+
+    Parameters
+    ----------
+    base : Factorised
+        M (vectors of length N).
+    rows : ndarray of int
+        The replaced rows F (distinct indices below N).
+    delta : csr_matrix, shape (rows.size, N)
+        New minus old entries of those rows.
+    column_cache : dict
+        Columns M^-1 e_i already computed for this M (read and extended).
+
+    Returns
+    -------
+    RowUpdatedSolver or None
+        None when the capacitance matrix I + Delta W is singular or worse conditioned than
+        ``MAX_CAPACITANCE_CONDITION`` (the caller then refactorises).
+    """
+    n = delta.shape[1]
+    w = np.empty((n, rows.size))
+    unit = np.zeros(n)
+    for a, i in enumerate(rows.tolist()):
+        col = column_cache.get(i)
+        if col is None:
+            unit[i] = 1.0
+            col = np.asarray(base.solve(unit), dtype=float)
+            unit[i] = 0.0
+            column_cache[i] = col
+        w[:, a] = col
+    cap = np.eye(rows.size) + np.asarray(delta @ w)
+    if not np.all(np.isfinite(cap)) or np.linalg.cond(cap) > MAX_CAPACITANCE_CONDITION:
+        return None
+    return RowUpdatedSolver(base, w, delta, sla.lu_factor(cap, check_finite=False))
