@@ -88,7 +88,7 @@ _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterati
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
 _STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
-_ROW_UPDATE_MAX = 8  # rows (and half as many columns) a kept preconditioner's update may replace
+_ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 # the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
@@ -606,9 +606,9 @@ class _NewtonSolver:
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
         so it is kept while GMRES converged quickly last time and the window is unchanged; where
-        nodes changed kind since its build (beyond ``window.size // _KIND_CHANGES``) or the window
-        grew, the rows and columns concerned are replaced (:meth:`_row_updated`) or, for more than
-        ``_ROW_UPDATE_MAX`` rows, it is rebuilt.
+        nodes changed kind since its build (beyond ``window.size // _KIND_CHANGES``), their rows
+        are replaced (:meth:`_row_updated`) or, for more than ``_ROW_UPDATE_MAX`` of them, it is
+        rebuilt.
         One stored by the same step of the previous cycle (:class:`SolveMemory`; its window and
         kinds are not kept) is used while GMRES needs at most ``_STORED_REBUILD`` iterations
         (:meth:`newton_direction` drops it from the memory otherwise).
@@ -618,12 +618,11 @@ class _NewtonSolver:
             if cached.window is None or cached.kind is None:
                 if self.gmres_iterations <= _STORED_REBUILD:
                     return cached.precond
-            elif self.gmres_iterations <= _GMRES_REBUILD:
+            elif self.gmres_iterations <= _GMRES_REBUILD and np.array_equal(cached.window, window):
                 flips = np.flatnonzero(cached.kind != it.kind)
-                same = np.array_equal(cached.window, window)
-                if same and flips.size <= max(1, window.size // _KIND_CHANGES):
+                if flips.size <= max(1, window.size // _KIND_CHANGES):
                     return cached.precond
-                updated = self._row_updated(cached, lin, flips, it.kind, window)
+                updated = self._row_updated(cached, lin, flips, it.kind)
                 if updated is not None:
                     if self._memory is not None:
                         # the last iteration's preconditioner is what the next cycle's step reuses
@@ -648,32 +647,22 @@ class _NewtonSolver:
         return precond
 
     def _row_updated(
-        self,
-        cached: _KeptPreconditioner,
-        lin: _Linearisation,
-        flips: np.ndarray,
-        kind_now: np.ndarray,
-        window_now: np.ndarray,
+        self, cached: _KeptPreconditioner, lin: _Linearisation, flips: np.ndarray, kind_now: np.ndarray
     ) -> RowUpdatedSolver | None:
-        """Return the kept preconditioner updated to the current kinds and window, or None.
+        """Return the kept preconditioner with the rows of the nodes ``flips`` made current, or None.
 
         The rows of the dense-window preconditioner M (:class:`_SchurPreconditioner`): a node
         outside the window has its local Jacobian row without the couplings to the window's
         non-cavitated nodes (the dropped border couplings); a window node has its whole local
         row plus its elastic row over the window columns (fluid: dr/dH times the deformation;
         floor: the deformation less the self-term the local row holds; cavitated: none).  The
-        rows of the nodes that changed kind since the build (``flips``, reduced indices; kinds
-        ``kind_now``) or joined the window (``window_now``, which contains the build's window)
-        are replaced by their rows at ``lin``; the columns of the joined nodes change in the
-        other rows (the old window's rows gain their elastic couplings at the build's values,
-        the rows outside drop their couplings to the joined non-cavitated nodes).  The Woodbury
-        identity (:mod:`hipwear.row_update`) applies it at one solve with M per replaced row
-        and per changed column.  The border couplings of the build's window nodes are dropped
-        by their kinds at the build.  None (rebuild) when more than ``_ROW_UPDATE_MAX`` rows or
-        half as many columns changed, or when the updated matrix is near singular.  With a
-        window-proportional limit instead (window/25: 5-11 nodes at 65, 20-38 at 129) the solves
-        of the larger updates cost about the builds they saved at 129 nodes, and the stored
-        columns raised the peak memory there by 9 % (README, session 15).
+        rows of the nodes that changed kind since the build are replaced by their rows at
+        ``lin`` through the Woodbury identity (:mod:`hipwear.row_update`), at one solve with M
+        per changed node.  None (rebuild) when more than ``_ROW_UPDATE_MAX`` nodes changed, or
+        when the updated matrix is near singular.  With a window-proportional limit instead
+        (window/25: 5-11 nodes at 65, 20-38 at 129) the solves of the larger updates cost about
+        the builds they saved at 129 nodes, and the stored columns raised the peak memory there
+        by 9 % (README, session 15).
         """
         precond, window, kind, local, built = (
             cached.precond,
@@ -684,85 +673,31 @@ class _NewtonSolver:
         )
         if local is None or window is None or kind is None or built is None:
             return None
-        joined = np.setdiff1d(window_now, window, assume_unique=True)
-        if joined.size + window.size != window_now.size:  # the window shrank: not a growth
-            return None
-        joined_red = self.idx_of[joined]
-        rows = np.union1d(flips, joined_red)
-        if rows.size == 0 or rows.size > _ROW_UPDATE_MAX or 2 * joined.size > _ROW_UPDATE_MAX:
+        if flips.size > _ROW_UPDATE_MAX:
             return None
         win_red = self.idx_of[window]
         if cached.border_mask is None:
             keep = np.ones(local.shape[1])
             keep[win_red[kind[win_red] != CAVITATED]] = 0.0
             cached.border_mask = sp.diags(keep, format="csr")
-        mask = cached.border_mask
-        joined_fluid = joined_red[kind_now[joined_red] != CAVITATED]
-        if joined_fluid.size:
-            keep = mask.diagonal().copy()
-            keep[joined_fluid] = 0.0
-            mask = sp.diags(keep, format="csr")
-        now_red = self.idx_of[window_now]
         now = lin.local_jacobian()
-        size = local.shape[1]
-        delta = np.zeros((rows.size, size))
-        in_old = np.isin(rows, win_red)
-        in_new = np.isin(rows, now_red)
-        for a, node in enumerate(rows.tolist()):
-            if in_new[a]:
-                delta[a] = now[node].toarray().ravel()
-                delta[a, now_red] += self._window_elastic_row(lin, node, window_now, int(kind_now[node]))
-            else:
-                delta[a] = (now[node] @ mask).toarray().ravel()
-            if in_old[a]:
-                delta[a] -= local[node].toarray().ravel()
-                delta[a, win_red] -= self._window_elastic_row(built, node, window, int(kind[node]))
-            else:
-                delta[a] -= (local[node] @ cached.border_mask).toarray().ravel()
-        columns = None
-        if joined.size:
-            columns = np.zeros((size, joined.size))
-            # the old window's non-cavitated rows gain their elastic couplings to the joined nodes
-            replaced = set(rows.tolist())
-            for node in win_red[kind[win_red] != CAVITATED].tolist():
-                if node not in replaced:
-                    columns[node] = self._elastic_entries(built, node, joined, int(kind[node]))
-            # the rows outside the new window drop their couplings to the joined fluid nodes
-            if joined_fluid.size:
-                block = local[:, joined_fluid].tocoo()
-                nodes_only = block.row < kind.size  # the load rows keep every coupling
-                block_row, block_col, block_val = (
-                    block.row[nodes_only],
-                    block.col[nodes_only],
-                    block.data[nodes_only],
-                )
-                outside = ~np.isin(block_row, now_red) & ~np.isin(block_row, rows)
-                outside &= kind[block_row] != CAVITATED
-                pos = np.searchsorted(joined_red, joined_fluid)
-                np.add.at(columns, (block_row[outside], pos[block_col[outside]]), -block_val[outside])
-        nz = np.flatnonzero(delta)
-        delta_csr = sp.csr_matrix((delta.ravel()[nz], (nz // size, nz % size)), shape=delta.shape)
-        return row_updated(
-            precond, rows, delta_csr, cached.columns, columns, joined_red if joined.size else None
-        )
-
-    def _elastic_entries(
-        self, lin: _Linearisation, node: int, cols_flat: np.ndarray, kind: int
-    ) -> FloatArray:
-        """Return the elastic couplings of a window row to some columns.
-
-        ``node`` is a reduced index, of kind ``kind`` at ``lin``; ``cols_flat`` are flat node
-        indices (the dense-window preconditioner's elastic couplings there).
-        """
-        if kind == FLUID:
-            row = lin.d_h[int(np.searchsorted(lin.fluid_pos, node))]
-            return np.asarray(
-                row.data @ self._dense_elastic(np.asarray(row.indices, dtype=np.int64), cols_flat)
+        delta = (now[flips] - local[flips]).tolil()
+        in_window = np.isin(flips, win_red)
+        outside = np.flatnonzero(~in_window)
+        if outside.size:
+            border = ((now[flips[outside]] - local[flips[outside]]) @ cached.border_mask).tolil()
+            for a, row in enumerate(outside.tolist()):
+                delta.rows[row], delta.data[row] = border.rows[a], border.data[a]
+        for row in np.flatnonzero(in_window).tolist():
+            node = int(flips[row])
+            change = self._window_elastic_row(lin, node, window, int(kind_now[node])) - (
+                self._window_elastic_row(built, node, window, int(kind[node]))
             )
-        if kind == FLOOR:
-            flat = np.array([int(self.interior[node])], dtype=np.int64)
-            return self._dense_elastic(flat, np.asarray(cols_flat, dtype=np.int64))[0]
-        return np.zeros(cols_flat.size)
+            dense = delta[row].toarray().ravel()
+            dense[win_red] += change
+            nz = np.flatnonzero(dense)
+            delta.rows[row], delta.data[row] = nz.tolist(), dense[nz].tolist()
+        return row_updated(precond, flips, delta.tocsr(), cached.columns)
 
     def _window_elastic_row(
         self, lin: _Linearisation, node: int, window: np.ndarray, kind: int

@@ -14,8 +14,7 @@ E_F the unit columns of F.  The Sherman-Morrison-Woodbury identity (Golub & Van 
 
 so a solve costs one solve with M, two thin products and an |F| x |F| solve, and the set-up
 |F| solves with M (one per replaced row; the columns are kept for later corrections of the same
-factorisation).  Columns changed as well, M + E_F Delta + C E_G^T, are the same identity with
-U = [E_F, C] and V^T = [Delta; E_G^T] (one more solve per changed column).
+factorisation).
 """
 
 from __future__ import annotations
@@ -54,10 +53,9 @@ class RowUpdatedSolver:
     base : Factorised
         M (vectors of length N).
     columns : ndarray, shape (N, r)
-        W = M^-1 U (U = E_F, or [E_F, C] with changed columns).
+        W = M^-1 E_F.
     delta : csr_matrix, shape (r, N)
-        V^T: new rows minus old rows of the nodes F (in the order of ``columns``), then the unit
-        rows of any changed columns.
+        New rows minus old rows of the nodes F (in the order of ``columns``).
     capacitance : tuple
         ``scipy.linalg.lu_factor`` of I + Delta W.
     """
@@ -89,7 +87,7 @@ class RowUpdatedSolver:
 
     @property
     def rank(self) -> int:
-        """Rank of the update (replaced rows plus changed columns)."""
+        """Number of replaced rows."""
         return int(self._w.shape[1])
 
     def solve(self, b: FloatArray) -> FloatArray:
@@ -104,14 +102,8 @@ def row_updated(
     rows: np.ndarray,
     delta: sp.csr_matrix,
     column_cache: dict[int, FloatArray],
-    columns: FloatArray | None = None,
-    column_nodes: np.ndarray | None = None,
 ) -> RowUpdatedSolver | None:
     """Return the solver of M with the rows ``rows`` changed by ``delta``, or None if that is singular.
-
-    With ``columns`` C and ``column_nodes`` G as well, the matrix is M + E_F Delta + C E_G^T (the
-    columns G changed by C in the rows outside F; C must be zero in the rows F): U = [E_F, C],
-    V^T = [Delta; E_G^T] in the identity of the module docstring.
 
     Parameters
     ----------
@@ -123,20 +115,15 @@ def row_updated(
         New minus old entries of those rows.
     column_cache : dict
         Columns M^-1 e_i already computed for this M (read and extended).
-    columns : ndarray, shape (N, G), optional
-        Changes C of the columns ``column_nodes`` (solved afresh: not cached).
-    column_nodes : ndarray of int, optional
-        The changed columns G.
 
     Returns
     -------
     RowUpdatedSolver or None
-        None when the capacitance matrix I + V^T W is singular or worse conditioned than
+        None when the capacitance matrix I + Delta W is singular or worse conditioned than
         ``MAX_CAPACITANCE_CONDITION`` (the caller then refactorises).
     """
     n = delta.shape[1]
-    extra = 0 if columns is None or column_nodes is None else int(column_nodes.size)
-    w = np.empty((n, rows.size + extra))
+    w = np.empty((n, rows.size))
     unit = np.zeros(n)
     for a, i in enumerate(rows.tolist()):
         col = column_cache.get(i)
@@ -146,14 +133,7 @@ def row_updated(
             unit[i] = 0.0
             column_cache[i] = col
         w[:, a] = col
-    vt = delta
-    if extra:
-        assert columns is not None and column_nodes is not None
-        for a in range(extra):
-            w[:, rows.size + a] = base.solve(np.ascontiguousarray(columns[:, a]))
-        units = sp.csr_matrix((np.ones(extra), (np.arange(extra), column_nodes)), shape=(extra, n))
-        vt = sp.vstack([delta, units], format="csr")
-    cap = np.eye(rows.size + extra) + np.asarray(vt @ w)
+    cap = np.eye(rows.size) + np.asarray(delta @ w)
     if not np.all(np.isfinite(cap)) or np.linalg.cond(cap) > MAX_CAPACITANCE_CONDITION:
         return None
-    return RowUpdatedSolver(base, w, vt, sla.lu_factor(cap, check_finite=False))
+    return RowUpdatedSolver(base, w, delta, sla.lu_factor(cap, check_finite=False))

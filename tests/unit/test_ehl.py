@@ -258,8 +258,7 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     """The kept dense-window preconditioner with the rows of the nodes that changed kind replaced
     (``_NewtonSolver._row_updated``, Woodbury) is, row for row, the one built at the old iterate
     except at those nodes, and the one built at the new iterate there: 33 nodes, kind changes in
-    the window (fluid -> floor) and outside it (cavitated <-> fluid).  One built with a smaller
-    window and updated to the window (three nodes joined) is the one built with the window."""
+    the window (fluid -> floor) and outside it (cavitated <-> fluid)."""
     import hipwear.ehl as ehl
     from hipwear.ehl import _KeptPreconditioner, _NewtonSolver, _prolong, _row_scaling, _window
 
@@ -298,7 +297,7 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     built_new = solver._dense_window_preconditioner(lin_new, new, window)
     assert not built_old.single  # double precision: the matrices below are exact
     kept = _KeptPreconditioner(built_old, window, old.kind.copy(), lin_old.local_jacobian(), lin_old)
-    updated = solver._row_updated(kept, lin_new, flips, new.kind, window)
+    updated = solver._row_updated(kept, lin_new, flips, new.kind)
     assert updated is not None and updated.rank == flips.size
 
     size = prob.interior.size + 3
@@ -319,31 +318,6 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     assert np.max(np.abs(m_upd[flips] - m_new[flips]) / scale_new) < 1e-9
     assert np.max(np.abs(m_upd[others] - m_old[others]) / scale_old) < 1e-6
     assert np.max(np.abs(m_old[flips] - m_new[flips]) / scale_new) > 0.1  # the rows did change
-
-    # the window grown by three edge nodes (two fluid, one cavitated), nothing else moved: the
-    # update is the build with the grown window, every row
-    grid_in = np.zeros((n, n), dtype=bool)
-    grid_in.ravel()[window] = True
-    edge = window[
-        ~(np.roll(grid_in, 1, 0) & np.roll(grid_in, -1, 0) & np.roll(grid_in, 1, 1)).ravel()[window]
-    ]
-    edge_kind = old.kind[solver.idx_of[edge]]
-    joined = np.sort(np.concatenate([edge[edge_kind == FLUID][:2], edge[edge_kind == CAVITATED][:1]]))
-    assert joined.size == 3
-    small = np.setdiff1d(window, joined)
-    built_small = solver._dense_window_preconditioner(lin_old, old, small)
-    kept = _KeptPreconditioner(built_small, small, old.kind.copy(), lin_old.local_jacobian(), lin_old)
-    grown = solver._row_updated(kept, lin_old, np.zeros(0, dtype=np.int64), old.kind, window)
-    assert grown is not None and grown.rank == 6  # three rows, three columns
-    m_grown, m_small = matrix(grown), matrix(built_small)
-    error = np.abs(m_grown - m_old) / np.abs(m_old).max(axis=1, keepdims=True)
-    m = prob.interior.size
-    assert error[:m].max() < 1e-8  # the node rows
-    # the load rows: only the round-off of the explicit inverses, in entries that are zero (their
-    # X columns), against row scales nine orders of magnitude below the node rows'
-    assert error[m:].max() < 1e-5
-    # the smaller window's node rows differ far beyond that precision (the edge nodes' couplings)
-    assert np.max((np.abs(m_small - m_old) / np.abs(m_old).max(axis=1, keepdims=True))[:m]) > 1e-5
 
 
 def test_grid_sequencing_matches_a_cold_continuation_on_the_same_grid() -> None:
