@@ -395,8 +395,8 @@ class _Linearisation:
 class _KeptPreconditioner:
     """The preconditioner a Newton solve keeps, with what it was built at.
 
-    ``window``, ``kind``, ``local`` (its local Jacobian) and ``lin`` (the linearisation it was
-    built from) are None for one stored by the same step of the previous cycle.  ``columns``
+    ``window`` and ``kind`` are None for one stored by the same step of the previous cycle, and
+    ``lin`` (the linearisation it was built from) is None for that one and for the semi-system.  ``columns``
     holds the solves M^-1 e_i of its row updates (:meth:`_NewtonSolver._row_updated`) and
     ``border_mask`` the column mask of their rows outside the window.
     """
@@ -404,7 +404,6 @@ class _KeptPreconditioner:
     precond: _Preconditioner
     window: np.ndarray | None = None
     kind: np.ndarray | None = None
-    local: sp.csr_matrix | None = None
     lin: _Linearisation | None = None
     columns: dict[int, FloatArray] = field(default_factory=dict)
     border_mask: sp.csr_matrix | None = None
@@ -602,7 +601,7 @@ class _NewtonSolver:
         """Return the Schur preconditioner, rebuilt only when the active set or window moved.
 
         ``lin.local_jacobian()`` assembles the local (sparse) part of the Jacobian, reduced
-        numbering; called only for a rebuild.
+        numbering; called only for a rebuild or a row update.
 
         A stale preconditioner only costs GMRES iterations (the Jacobian itself is always exact),
         so it is kept while GMRES converged quickly last time and the window is unchanged; where
@@ -634,13 +633,7 @@ class _NewtonSolver:
         else:
             precond = self._dense_window_preconditioner(lin, it, window)
             kept_lin = lin
-        self._cache = _KeptPreconditioner(
-            precond,
-            window.copy(),
-            it.kind.copy(),
-            None if kept_lin is None else kept_lin.local_jacobian(),
-            kept_lin,
-        )
+        self._cache = _KeptPreconditioner(precond, window.copy(), it.kind.copy(), kept_lin)
         self.rebuilds += 1
         if self._memory is not None:
             self._memory.store_preconditioner(self._key, precond)
@@ -664,40 +657,25 @@ class _NewtonSolver:
         the builds they saved at 129 nodes, and the stored columns raised the peak memory there
         by 9 % (README, session 15).
         """
-        precond, window, kind, local, built = (
-            cached.precond,
-            cached.window,
-            cached.kind,
-            cached.local,
-            cached.lin,
-        )
-        if local is None or window is None or kind is None or built is None:
+        precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
+        if window is None or kind is None or built is None:
             return None
         if flips.size > _ROW_UPDATE_MAX:
             return None
+        local = built.local_jacobian()
         win_red = self.idx_of[window]
         if cached.border_mask is None:
             keep = np.ones(local.shape[1])
             keep[win_red[kind[win_red] != CAVITATED]] = 0.0
             cached.border_mask = sp.diags(keep, format="csr")
-        now = lin.local_jacobian()
-        delta = (now[flips] - local[flips]).tolil()
+        change = lin.local_jacobian()[flips] - local[flips]
         in_window = np.isin(flips, win_red)
-        outside = np.flatnonzero(~in_window)
-        if outside.size:
-            border = ((now[flips[outside]] - local[flips[outside]]) @ cached.border_mask).tolil()
-            for a, row in enumerate(outside.tolist()):
-                delta.rows[row], delta.data[row] = border.rows[a], border.data[a]
+        delta = np.where(in_window[:, None], change.toarray(), (change @ cached.border_mask).toarray())
         for row in np.flatnonzero(in_window).tolist():
             node = int(flips[row])
-            change = self._window_elastic_row(lin, node, window, int(kind_now[node])) - (
-                self._window_elastic_row(built, node, window, int(kind[node]))
-            )
-            dense = delta[row].toarray().ravel()
-            dense[win_red] += change
-            nz = np.flatnonzero(dense)
-            delta.rows[row], delta.data[row] = nz.tolist(), dense[nz].tolist()
-        return row_updated(precond, flips, delta.tocsr(), cached.columns)
+            delta[row, win_red] += self._window_elastic_row(lin, node, window, int(kind_now[node]))
+            delta[row, win_red] -= self._window_elastic_row(built, node, window, int(kind[node]))
+        return row_updated(precond, flips, sp.csr_matrix(delta), cached.columns)
 
     def _window_elastic_row(
         self, lin: _Linearisation, node: int, window: np.ndarray, kind: int

@@ -1,8 +1,8 @@
 """A factorised preconditioner with some of its rows replaced, without refactorising (Woodbury).
 
 The Newton solver of :mod:`hipwear.ehl` keeps a factorised preconditioner M while the iterate
-moves; when a few nodes outside its dense window change kind (fluid, cavitated, floor), their
-rows of the Jacobian change form while M keeps the old ones, and GMRES pays for each stale row.
+moves; when a few nodes change kind (fluid, cavitated, floor), their rows of the Jacobian change
+form while M keeps the old ones, and GMRES pays for each stale row.
 With the rows of those nodes F replaced, the preconditioner is
 
     M' = M + E_F Delta ,   Delta = R_new - R_old  (|F| x N, sparse) ,

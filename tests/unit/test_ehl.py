@@ -296,7 +296,7 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     built_old = solver._dense_window_preconditioner(lin_old, old, window)
     built_new = solver._dense_window_preconditioner(lin_new, new, window)
     assert not built_old.single  # double precision: the matrices below are exact
-    kept = _KeptPreconditioner(built_old, window, old.kind.copy(), lin_old.local_jacobian(), lin_old)
+    kept = _KeptPreconditioner(built_old, window, old.kind.copy(), lin_old)
     updated = solver._row_updated(kept, lin_new, flips, new.kind)
     assert updated is not None and updated.rank == flips.size
 
