@@ -51,10 +51,11 @@ from scipy.ndimage import binary_dilation
 from ._kernels import relax as kern
 from ._kernels.elastic import gather_influence
 from ._parallel import run_pair
-from .ehl import FLOOR, FLUID, SteadyProblem, _newton, _NewtonSolver, _row_scaling, node_kinds
 from .errors import InvalidParameterError
 from .grid import FloatArray
+from .newton import NewtonSolver, damped_newton
 from .reynolds import ReynoldsOperator
+from .steady_problem import FLOOR, FLUID, SteadyProblem, node_kinds, row_scaling
 
 __all__ = ["COARSEST", "FASMultigrid", "MultigridOutcome", "prolong_bilinear", "restrict_full_weighting"]
 
@@ -278,7 +279,7 @@ class _Level:
         """
         prob = self.prob
         dual = self.rhs - self.residual(pressure, film)
-        sigma = _row_scaling(prob, pressure, film)
+        sigma = row_scaling(prob, pressure, film)
         kind = np.full(pressure.shape, -1)
         kind.ravel()[prob.interior] = node_kinds(prob, pressure, film, -dual, sigma)[0]
         return kind, dual
@@ -304,7 +305,7 @@ class FASMultigrid:
                 f"the multigrid needs a grid of 2**k + 1 nodes above {COARSEST}, got {n}"
             )
         self.problem = problem
-        self._merit_solver: _NewtonSolver | None = None
+        self._merit_solver: NewtonSolver | None = None
         self.levels = [_Level(problem, defect_correction=problem.operator.upwind_order != 0)]
         while n > COARSEST:
             n = (n - 1) // 2 + 1
@@ -368,11 +369,11 @@ class FASMultigrid:
         prob = lev.prob
         prob.reynolds_rhs = lev.rhs
         try:
-            solver = _NewtonSolver(prob)
+            solver = NewtonSolver(prob)
             film = prob.film(pressure, ecc)
-            start = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film), film=film)
+            start = solver.evaluate(pressure, ecc, row_scaling(prob, pressure, film), film=film)
             tol = _COARSE_REDUCTION * start.merit / solver.reference_merit()
-            it, _, _, _ = _newton(
+            it, _, _, _ = damped_newton(
                 prob, pressure, ecc, tol=tol, load_tol=math.inf, max_iter=_COARSE_NEWTON, solver=solver
             )
         finally:
@@ -386,9 +387,9 @@ class FASMultigrid:
         prob = self.problem
         solver = self._merit_solver
         if solver is None:
-            solver = self._merit_solver = _NewtonSolver(prob)
+            solver = self._merit_solver = NewtonSolver(prob)
         film = self.levels[0].film(pressure, ecc)
-        it = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, film), film=film)
+        it = solver.evaluate(pressure, ecc, row_scaling(prob, pressure, film), film=film)
         return it.merit / solver.reference_merit(), float(np.linalg.norm(it.load_err)), film
 
     def work_units(self) -> float:

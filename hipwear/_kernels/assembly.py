@@ -1,4 +1,4 @@
-"""Compressed-row assembly of the Newton system's local part (:meth:`hipwear.ehl._NewtonSolver.linearise`).
+"""Compressed-row assembly of the Newton system's local part (:meth:`hipwear.newton.NewtonSolver.linearise`).
 
 The semismooth Newton system (model.md 11; :mod:`hipwear.ehl`) has, in reduced numbering
 (interior nodes 0..m-1, then the eccentricity X at m..m+2), one row per interior node by its kind

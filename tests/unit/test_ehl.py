@@ -97,7 +97,7 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     window columns' dense couplings still count."""
     import scipy.sparse as sp
 
-    from hipwear.ehl import _SchurPreconditioner
+    from hipwear.schur import SchurPreconditioner
 
     rng = np.random.default_rng(8)
     m = 60
@@ -115,12 +115,12 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     dense = rng.random((int((~cavitated).sum()), window.size))
     full = jac.toarray()
     full[np.ix_(window[~cavitated], window)] += dense
-    precond = _SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
+    precond = SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
     b = rng.random(m + 3)
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
     # the solver's layout: the dense columns split into non-cavitated, then cavitated window nodes
     split = np.concatenate([dense[:, ~cavitated], dense[:, cavitated]], axis=1)
-    same = _SchurPreconditioner(
+    same = SchurPreconditioner(
         jac, window, cavitated, split, cavitated_all, m, exact_border=True, dense_split=True
     )
     np.testing.assert_allclose(same.solve(b), precond.solve(b), rtol=1e-12, atol=1e-14)
@@ -131,7 +131,7 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     the Cholesky path of the preconditioner inverts the same matrix as the sparse LU path."""
     import scipy.sparse as sp
 
-    from hipwear.ehl import _SchurPreconditioner
+    from hipwear.schur import SchurPreconditioner
 
     rng = np.random.default_rng(10)
     m = 60
@@ -158,8 +158,8 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     full[np.ix_(window[~cavitated], window)] += dense
     rank = rng.permutation(m + 3)
     args = (jac, window, cavitated, dense, cavitated_all, m)
-    with_chol = _SchurPreconditioner(*args, exact_border=True, far_field=(scale, rank))
-    with_lu = _SchurPreconditioner(*args, exact_border=True)
+    with_chol = SchurPreconditioner(*args, exact_border=True, far_field=(scale, rank))
+    with_lu = SchurPreconditioner(*args, exact_border=True)
     assert type(with_chol.lu_ff).__name__ == "ScaledSymmetricSolver"
     b = rng.random(m + 3)
     np.testing.assert_allclose(with_chol.solve(b), np.linalg.solve(full, b), rtol=1e-9, atol=1e-12)
@@ -195,7 +195,9 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     import scipy.sparse as sp
 
     from hipwear._kernels.assembly import local_jacobian_csr
-    from hipwear.ehl import _NewtonSolver, _prolong, _row_scaling
+    from hipwear.ehl import _prolong
+    from hipwear.newton import NewtonSolver
+    from hipwear.steady_problem import row_scaling
 
     rng = np.random.default_rng(12)
     m = 40
@@ -230,9 +232,9 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     params = get_preset("head28")
     params.numerics.grid = 33
     prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
-    solver = _NewtonSolver(prob)
+    solver = NewtonSolver(prob)
     pressure, ecc = _prolong(result, prob)
-    it = solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, prob.film(pressure, ecc)))
+    it = solver.evaluate(pressure, ecc, row_scaling(prob, pressure, prob.film(pressure, ecc)))
     lin = solver.linearise(it)
     assert lin.floor_pos.size > 0 and lin.cav_pos.size > 0
     interior = prob.interior
@@ -256,28 +258,31 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The kept dense-window preconditioner with the rows of the nodes that changed kind replaced
-    (``_NewtonSolver._row_updated``, Woodbury) is, row for row, the one built at the old iterate
+    (``PreconditionerBuilder.row_updated``, Woodbury) is, row for row, the one built at the old iterate
     except at those nodes, and the one built at the new iterate there: 33 nodes, kind changes in
     the window (fluid -> floor) and outside it (cavitated <-> fluid)."""
-    import hipwear.ehl as ehl
-    from hipwear.ehl import _KeptPreconditioner, _NewtonSolver, _prolong, _row_scaling, _window
+    import hipwear.preconditioners as preconditioners
+    from hipwear.ehl import _prolong
+    from hipwear.newton import NewtonSolver, contact_window
+    from hipwear.preconditioners import KeptPreconditioner
+    from hipwear.steady_problem import row_scaling
 
-    monkeypatch.setattr(ehl, "_ROW_UPDATE_MAX", 10**6)  # any number of changes
+    monkeypatch.setattr(preconditioners, "_ROW_UPDATE_MAX", 10**6)  # any number of changes
     result = _solve(33, True)
     params = get_preset("head28")
     params.numerics.grid = 33
     prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
-    solver = _NewtonSolver(prob)
+    solver = NewtonSolver(prob)
     n = prob.grid.n
 
     def iterate(pressure: np.ndarray, ecc: np.ndarray):
-        return solver.evaluate(pressure, ecc, _row_scaling(prob, pressure, prob.film(pressure, ecc)))
+        return solver.evaluate(pressure, ecc, row_scaling(prob, pressure, prob.film(pressure, ecc)))
 
     pressure, ecc = _prolong(result, prob)
     old = iterate(pressure, ecc)
     interior_mask = np.zeros((n, n), dtype=bool)
     interior_mask[1:-1, 1:-1] = True
-    window = _window(prob, old, interior_mask)
+    window = contact_window(prob, old, interior_mask)
     flat = pressure.ravel()
     outside = interior_mask.ravel().copy()
     outside[window] = False
@@ -293,11 +298,11 @@ def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     assert set(old.kind[flips[~in_window]]) | set(new.kind[flips[~in_window]]) == {FLUID, CAVITATED}
 
     lin_old, lin_new = solver.linearise(old), solver.linearise(new)
-    built_old = solver._dense_window_preconditioner(lin_old, old, window)
-    built_new = solver._dense_window_preconditioner(lin_new, new, window)
+    built_old = solver.builder.dense_window(lin_old, old.kind, window)
+    built_new = solver.builder.dense_window(lin_new, new.kind, window)
     assert not built_old.single  # double precision: the matrices below are exact
-    kept = _KeptPreconditioner(built_old, window, old.kind.copy(), lin_old)
-    updated = solver._row_updated(kept, lin_new, flips, new.kind)
+    kept = KeptPreconditioner(built_old, window, old.kind.copy(), lin_old)
+    updated = solver.builder.row_updated(kept, lin_new, flips, new.kind)
     assert updated is not None and updated.rank == flips.size
 
     size = prob.interior.size + 3
@@ -372,14 +377,14 @@ def test_semi_system_preconditioner_reaches_the_dense_window_solution(
     Grids above 129 nodes use the semi-system (no dense block); forcing it at 65 nodes must give
     the dense-window solution to the solver tolerance.
     """
-    import hipwear.ehl as ehl
+    import hipwear.newton as newton
 
     params = get_preset("head28")
     params.numerics.grid = 65
     params.numerics.kernel = kernel
     point = OperatingPoint(load=3000.0, omega=2.0)
     dense = solve_steady(params, point)
-    monkeypatch.setattr(ehl, "_DENSE_WINDOW_MAX", 0)
+    monkeypatch.setattr(newton, "_DENSE_WINDOW_MAX", 0)
     semi = solve_steady(params, point)
     assert dense.converged and semi.converged
     assert semi.residual_reduction < 1e-6 and semi.load_error < 1e-4
@@ -409,9 +414,23 @@ def test_node_kinds_follow_the_argmin_rule(floor: bool) -> None:
     if floor:
         cands.append((film.ravel()[prob.interior] - prob.h0) / prob.d00)
     stack = np.vstack(cands)
-    expected = np.choose(np.argmin(stack, axis=0), [CAVITATED, FLUID, FLOOR][: len(cands)])
-    np.testing.assert_array_equal(kind, expected)
-    np.testing.assert_array_equal(phi, np.min(stack, axis=0))  # NaN where a candidate is NaN
+    kinds = np.array([CAVITATED, FLUID, FLOOR][: len(cands)])
+    expected = kinds[np.argmin(stack, axis=0)]
+    lowest = np.min(stack, axis=0)  # NaN where a candidate is NaN
+    # the kernels compile with the safe fastmath flags (hipwear._jit), among them ``arcp``: the
+    # division by the loop-invariant D00 may become a product with its reciprocal, 1 ulp off
+    # NumPy's quotient on some CPUs (seen on AMD EPYC).  So phi is compared to 2 ulp, and where
+    # two non-zero candidates lie within 4 ulp of each other (the test's constructed ties, such as
+    # P = 0.5 against (H - h0)/D00 = 0.5) either of them is the argmin.  Everywhere else, exact
+    # ties at zero included (np.argmin's rule: the earlier candidate), the kind is NumPy's.
+    nan = np.isnan(lowest)
+    np.testing.assert_array_equal(np.isnan(phi), nan)
+    np.testing.assert_array_max_ulp(phi[~nan], lowest[~nan], maxulp=2)
+    near = np.abs(stack - lowest) <= 4.0 * np.spacing(np.abs(lowest))  # tied with the minimum
+    ambiguous = (near.sum(axis=0) > 1) & (lowest != 0.0)
+    np.testing.assert_array_equal(kind[~ambiguous], expected[~ambiguous])
+    candidate = np.argsort(kinds)[kind]  # which candidate each kernel kind stands for
+    assert near[candidate[ambiguous], np.flatnonzero(ambiguous)].all()
     assert np.isnan(phi[:10]).all() and (kind[:5] == CAVITATED).all() and (kind[5:10] == FLUID).all()
     assert {FLUID, CAVITATED} <= set(kind.tolist()) and (FLOOR in kind) == floor
 
@@ -419,24 +438,24 @@ def test_node_kinds_follow_the_argmin_rule(floor: bool) -> None:
 def test_the_gmres_forcing_term_follows_the_distance_to_the_convergence_test() -> None:
     """Far from the solution 1e-3; near it, half the ratio target/merit, capped at 0.1; a
     degenerate merit or target falls back to 1e-3."""
-    from hipwear.ehl import _forcing
+    from hipwear.newton import gmres_forcing
 
     target = 1e-6
-    assert _forcing(1.0, target) == 1e-3  # merit 1e6 x the target
-    assert _forcing(1e-4, target) == pytest.approx(5e-3)  # 100 x: 0.5 / 100
-    assert _forcing(2e-6, target) == pytest.approx(0.1)  # 2 x: 0.25, capped
-    assert _forcing(5e-7, target) == pytest.approx(0.1)  # already below the target
-    assert _forcing(0.0, target) == 1e-3 and _forcing(1.0, 0.0) == 1e-3
-    assert _forcing(float("nan"), target) == 1e-3
+    assert gmres_forcing(1.0, target) == 1e-3  # merit 1e6 x the target
+    assert gmres_forcing(1e-4, target) == pytest.approx(5e-3)  # 100 x: 0.5 / 100
+    assert gmres_forcing(2e-6, target) == pytest.approx(0.1)  # 2 x: 0.25, capped
+    assert gmres_forcing(5e-7, target) == pytest.approx(0.1)  # already below the target
+    assert gmres_forcing(0.0, target) == 1e-3 and gmres_forcing(1.0, 0.0) == 1e-3
+    assert gmres_forcing(float("nan"), target) == 1e-3
 
 
 @pytest.mark.parametrize(("n", "steps"), [(17, 1), (65, 2), (129, 4)])
 def test_the_window_dilation_equals_scipys_binary_dilation(n: int, steps: int) -> None:
     from scipy.ndimage import binary_dilation
 
-    from hipwear.ehl import _dilate
+    from hipwear.newton import dilate
 
     rng = np.random.default_rng(n)
     mask = rng.random((n, n)) < 0.02
     mask[0, 3] = mask[n - 1, n - 1] = True  # on the edges
-    assert np.array_equal(_dilate(mask, steps), binary_dilation(mask, iterations=steps))
+    assert np.array_equal(dilate(mask, steps), binary_dilation(mask, iterations=steps))

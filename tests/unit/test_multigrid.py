@@ -78,7 +78,7 @@ def test_the_converged_solution_is_a_fixed_point_of_the_cycle() -> None:
     """FAS consistency: a V-cycle from the Newton solution leaves it there (merit stays ~1e-10).
 
     The Newton solve is asked for 1e-11 (the default 1e-8 stops at about 3e-10 since its last
-    GMRES solve is only as accurate as the convergence test needs, ``hipwear.ehl._forcing``)."""
+    GMRES solve is only as accurate as the convergence test needs, ``hipwear.newton.gmres_forcing``)."""
     params = _params(129, "newton")
     params.numerics.tolerance = 1e-11
     newton = solve_steady(params, load=LOAD, omega=OMEGA)

@@ -1,0 +1,330 @@
+"""Preconditioners of the Newton equations (:mod:`hipwear.newton`), and what solves may keep of them.
+
+:class:`PreconditionerBuilder` builds, for one linearisation of the semismooth system, either the
+exact solve of the local Jacobian plus the dense elastic block of a contact window
+(:meth:`PreconditionerBuilder.dense_window`: the window's deformation couplings by the kernel,
+the far field by sparse Cholesky) or, for windows above ``hipwear.newton``'s dense limit, the
+semi-system (:meth:`PreconditionerBuilder.semi_system`: the elastic self-term D00 in every
+dr/dH entry, Hu & Zhu 2000); both factorised by :class:`hipwear.schur.SchurPreconditioner`.
+:meth:`PreconditionerBuilder.row_updated` replaces the rows of the nodes that changed kind in a
+kept one (Woodbury, :mod:`hipwear.row_update`).  :class:`SolveMemory` keeps preconditioners from
+one gait cycle to the next.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, TypeAlias
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import row_update
+from ._kernels.elastic import gather_influence
+from ._parallel import start
+from .cholesky import grid_elimination_rank
+from .errors import InvalidParameterError
+from .grid import FloatArray
+from .row_update import RowUpdatedSolver
+from .schur import SchurPreconditioner
+from .steady_problem import CAVITATED, FLOOR, FLUID
+
+if TYPE_CHECKING:
+    from .steady_problem import SteadyProblem
+
+__all__ = [
+    "MEMORY_BUDGET_MB",
+    "MEMORY_GRID_LIMIT",
+    "KeptPreconditioner",
+    "Linearisation",
+    "Preconditioner",
+    "PreconditionerBuilder",
+    "SolveMemory",
+]
+
+# what a Newton direction is preconditioned with: a factorisation, or one with rows replaced
+Preconditioner: TypeAlias = "SchurPreconditioner | RowUpdatedSolver"
+
+_DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
+_ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
+MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
+MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
+
+
+class SolveMemory:
+    """What a sequence of related solves may reuse: the same time step of successive gait cycles.
+
+    Each entry, under a key (the step index), holds the factorised preconditioner of the last
+    Newton iteration of that solve (or its row update, :meth:`PreconditionerBuilder.row_updated`) and
+    its reference merit (the convergence scale,
+    :meth:`hipwear.newton.NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of step k barely
+    changes from one cycle to the next, so the stored factorisation preconditions the next cycle's
+    step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per Newton iteration
+    either way) and its build (about 60 % of a warm step) is saved.  A stale preconditioner only
+    costs GMRES iterations, never accuracy (GMRES runs on the exact Jacobian); one that needed more
+    than ``_STORED_REBUILD`` of them is dropped, and the next build (the next Newton iteration, or
+    the same step of the next cycle) is stored instead.
+
+    The owner clears the memory whenever the geometry changes (the transient driver does at the
+    start of every :meth:`~hipwear.transient.CycleSolver.run`, i.e. after every wear update), so a
+    resumed run repeats an uninterrupted one exactly.
+
+    Parameters
+    ----------
+    budget_mb : float
+        Largest total size of the stored factorisations (MB); entries that would exceed it are not
+        stored (those steps then build their preconditioner every cycle).  Measured per gait
+        cycle of 100 steps (Head 28): 0.12 GB at 65 nodes, 0.97 GB at 129 (about 8 times more per
+        grid doubling: the dense Schur complement grows with the square of the contact's nodes).
+    """
+
+    def __init__(self, budget_mb: float = MEMORY_BUDGET_MB) -> None:
+        if not (math.isfinite(budget_mb) and budget_mb >= 0):
+            raise InvalidParameterError(f"budget_mb = {budget_mb!r} must be a non-negative number of MB")
+        self.budget_bytes = int(budget_mb * 1e6)
+        self._preconditioners: dict[Any, Preconditioner] = {}
+        self._references: dict[Any, float] = {}
+        self.nbytes = 0
+
+    def __len__(self) -> int:
+        return len(self._preconditioners)
+
+    def clear(self) -> None:
+        """Forget everything (the geometry changed)."""
+        self._preconditioners.clear()
+        self._references.clear()
+        self.nbytes = 0
+
+    def preconditioner(self, key: Any) -> Preconditioner | None:
+        """Return the stored preconditioner of ``key`` (None if there is none)."""
+        return self._preconditioners.get(key)
+
+    def store_preconditioner(self, key: Any, precond: Preconditioner) -> None:
+        """Keep ``precond`` under ``key`` (replacing the old one) if the budget allows."""
+        self.discard(key)
+        if self.nbytes + precond.nbytes <= self.budget_bytes:
+            self._preconditioners[key] = precond
+            self.nbytes += precond.nbytes
+
+    def discard(self, key: Any) -> None:
+        """Forget the preconditioner of ``key`` (it no longer preconditions well)."""
+        old = self._preconditioners.pop(key, None)
+        if old is not None:
+            self.nbytes -= old.nbytes
+
+    def reference(self, key: Any) -> float | None:
+        """Return the stored reference merit of ``key`` (None if there is none)."""
+        return self._references.get(key)
+
+    def store_reference(self, key: Any, value: float) -> None:
+        """Keep the reference merit of ``key``."""
+        self._references[key] = value
+
+
+@dataclass
+class Linearisation:
+    """The Jacobian of one iterate (reduced numbering, see :meth:`hipwear.newton.NewtonSolver.linearise`)."""
+
+    local_jacobian: Callable[[], sp.csr_matrix]
+    d_h: sp.csr_matrix
+    fluid_pos: np.ndarray
+    cav_pos: np.ndarray
+    floor_pos: np.ndarray
+    rows_red: np.ndarray
+    cols_red: np.ndarray
+    vals: FloatArray
+    load_rows: FloatArray
+
+
+@dataclass
+class KeptPreconditioner:
+    """The preconditioner a Newton solve keeps, with what it was built at.
+
+    ``window`` and ``kind`` are None for one stored by the same step of the previous cycle, and
+    ``lin`` (the linearisation it was built from) is None for that one and for the semi-system.  ``columns``
+    holds the solves M^-1 e_i of its row updates (:meth:`PreconditionerBuilder.row_updated`) and
+    ``border_mask`` the column mask of their rows outside the window.
+    """
+
+    precond: Preconditioner
+    window: np.ndarray | None = None
+    kind: np.ndarray | None = None
+    lin: Linearisation | None = None
+    columns: dict[int, FloatArray] = field(default_factory=dict)
+    border_mask: sp.csr_matrix | None = None
+
+
+class PreconditionerBuilder:
+    """Builds the Newton equations' preconditioners of one :class:`~hipwear.steady_problem.SteadyProblem`.
+
+    Reduced numbering throughout: the interior nodes (``prob.interior`` order), then X.
+    """
+
+    def __init__(self, prob: SteadyProblem) -> None:
+        self.prob = prob
+        n = prob.grid.n
+        self.n = n
+        self.interior = prob.interior
+        self.idx_of = -np.ones(n * n, dtype=np.int64)
+        self.idx_of[self.interior] = np.arange(self.interior.size)
+        self._far: tuple[FloatArray, np.ndarray] | None = None
+
+    def dense_elastic(self, rows_flat: np.ndarray, cols_flat: np.ndarray) -> FloatArray:
+        """Return Dbar[rows, cols] (dimensionless deformation at rows per unit P at cols)."""
+        out = np.empty((rows_flat.size, cols_flat.size))
+        gather_influence(
+            self.prob.influence,
+            self.n,
+            np.ascontiguousarray(rows_flat, dtype=np.int64),
+            np.ascontiguousarray(cols_flat, dtype=np.int64),
+            out,
+        )
+        return out
+
+    def row_updated(
+        self, cached: KeptPreconditioner, lin: Linearisation, flips: np.ndarray, kind_now: np.ndarray
+    ) -> RowUpdatedSolver | None:
+        """Return the kept preconditioner with the rows of the nodes ``flips`` made current, or None.
+
+        The rows of the dense-window preconditioner M (:class:`SchurPreconditioner`): a node
+        outside the window has its local Jacobian row without the couplings to the window's
+        non-cavitated nodes (the dropped border couplings); a window node has its whole local
+        row plus its elastic row over the window columns (fluid: dr/dH times the deformation;
+        floor: the deformation less the self-term the local row holds; cavitated: none).  The
+        rows of the nodes that changed kind since the build are replaced by their rows at
+        ``lin`` through the Woodbury identity (:mod:`hipwear.row_update`), at one solve with M
+        per changed node.  None (rebuild) when more than ``_ROW_UPDATE_MAX`` nodes changed, or
+        when the updated matrix is near singular.  With a window-proportional limit instead
+        (window/25: 5-11 nodes at 65, 20-38 at 129) the solves of the larger updates cost about
+        the builds they saved at 129 nodes, and the stored columns raised the peak memory there
+        by 9 % (README, session 15).
+        """
+        precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
+        if window is None or kind is None or built is None:
+            return None
+        if flips.size > _ROW_UPDATE_MAX:
+            return None
+        local = built.local_jacobian()
+        win_red = self.idx_of[window]
+        if cached.border_mask is None:
+            keep = np.ones(local.shape[1])
+            keep[win_red[kind[win_red] != CAVITATED]] = 0.0
+            cached.border_mask = sp.diags(keep, format="csr")
+        change = lin.local_jacobian()[flips] - local[flips]
+        in_window = np.isin(flips, win_red)
+        delta = np.where(in_window[:, None], change.toarray(), (change @ cached.border_mask).toarray())
+        for row in np.flatnonzero(in_window).tolist():
+            node = int(flips[row])
+            delta[row, win_red] += self._window_elastic_row(lin, node, window, int(kind_now[node]))
+            delta[row, win_red] -= self._window_elastic_row(built, node, window, int(kind[node]))
+        return row_update.row_updated(precond, flips, sp.csr_matrix(delta), cached.columns)
+
+    def _window_elastic_row(self, lin: Linearisation, node: int, window: np.ndarray, kind: int) -> FloatArray:
+        """Return a window node's elastic row in the dense-window preconditioner.
+
+        ``node`` is a reduced index, of kind ``kind`` at the linearisation ``lin``; the row runs
+        over the window columns (:meth:`dense_window`).
+        """
+        flat = int(self.interior[node])
+        if kind == FLUID:
+            a = int(np.searchsorted(lin.fluid_pos, node))
+            row = lin.d_h[a]
+            dep = np.asarray(row.indices, dtype=np.int64)
+            return np.asarray(row.data @ self.dense_elastic(dep, window))
+        if kind == FLOOR:
+            out = self.dense_elastic(np.array([flat], dtype=np.int64), window)[0]
+            out[np.searchsorted(window, flat)] -= self.prob.d00
+            return out
+        return np.zeros(window.size)
+
+    def semi_system(self, lin: Linearisation, kind: np.ndarray) -> SchurPreconditioner:
+        """Return the exact solve of the local Jacobian plus the elastic self-term (semi-system).
+
+        The film change at a node per unit pressure there, D00, goes into every dr/dH entry:
+        dr_i/dP_j += D00 dr_i/dH_j (the semi-system of Hu & Zhu 2000, model.md 11 item 1, in a
+        sparse LU over all nodes instead of line relaxation).  The elastic coupling between
+        different nodes is left to GMRES; no dense block, so the cost grows with the node count,
+        not with the contact area squared.
+        """
+        prob = self.prob
+        dh = lin.d_h.tocoo()
+        cols = self.idx_of[dh.col]
+        keep = cols >= 0  # boundary columns carry P = 0
+        size = self.interior.size + 3
+        self_term = sp.csr_matrix(
+            (prob.d00 * dh.data[keep], (lin.fluid_pos[dh.row[keep]], cols[keep])), shape=(size, size)
+        )
+        return SchurPreconditioner(
+            (lin.local_jacobian() + self_term).tocsr(),
+            np.zeros(0, dtype=np.int64),
+            np.zeros(0, dtype=bool),
+            np.zeros((0, 0)),
+            np.flatnonzero(kind == CAVITATED),
+            self.interior.size,
+            exact_border=False,
+        )
+
+    def dense_window(self, lin: Linearisation, kind: np.ndarray, window: np.ndarray) -> SchurPreconditioner:
+        """Return the exact solve of the local Jacobian plus the dense elastic block of the window."""
+        prob = self.prob
+        d_h, fluid_pos = lin.d_h, lin.fluid_pos
+        win_red = self.idx_of[window]
+        win_kind = kind[win_red]
+        cav = win_kind == CAVITATED
+        # rows of the non-cavitated window nodes (fluid: dr/dH times the deformation; floor: H)
+        active_kind = win_kind[~cav]
+        # columns: the non-cavitated window nodes, then the cavitated ones (``dense_split``);
+        # every row is written below (fluid or floor)
+        columns = np.concatenate([window[~cav], window[cav]])
+        wf = active_kind == FLUID
+        wfl = active_kind == FLOOR
+        dh_dep = dep = rows_wf = None
+        if np.any(wf):
+            dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
+            dep = np.unique(dh_w.indices)
+            dh_dep = dh_w[:, dep]
+            rows_wf = np.flatnonzero(wf)
+
+        def dense_block() -> FloatArray:
+            dense = np.empty((active_kind.size, win_red.size))
+            if dh_dep is not None and dep is not None:
+                for first in range(0, window.size, _DENSE_BLOCK):
+                    cols = slice(first, first + _DENSE_BLOCK)
+                    dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols])
+            if np.any(wfl):
+                blk = self.dense_elastic(window[~cav][wfl], columns)
+                blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
+                dense[wfl] = blk
+            return dense
+
+        # the dense block on the helper thread while the sparse part is factorised here
+        dense_future = start(dense_block)
+        return SchurPreconditioner(
+            lin.local_jacobian(),
+            win_red,
+            cav,
+            dense_future,
+            np.flatnonzero(kind == CAVITATED),
+            self.interior.size,
+            exact_border=False,  # GMRES on the merit-scaled rows restores them in ~0.1 iterations
+            far_field=self._far_field(kind, win_red),
+            dense_split=True,
+        )
+
+    def _far_field(self, kind: np.ndarray, win_red: np.ndarray) -> tuple[FloatArray, np.ndarray] | None:
+        """Return (row scale, elimination rank) of the reduced nodes for the far-field Cholesky.
+
+        Outside the window the local Jacobian keeps dr/dP alone, -diag(sin theta) times a
+        symmetric positive definite matrix on fluid rows (:mod:`hipwear.cholesky`); a floor row
+        there (H - H0: diagonal only) would break the symmetry, so then None (sparse LU).
+        """
+        outside = np.ones(self.interior.size, dtype=bool)
+        outside[win_red] = False
+        if np.any(kind[outside] == FLOOR):
+            return None
+        if self._far is None:
+            rank = grid_elimination_rank(self.n - 2, self.n - 2)  # interior nodes in reduced order
+            self._far = (self.prob.operator.poiseuille_row_scale[self.interior // self.n], rank)
+        return self._far
