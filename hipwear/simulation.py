@@ -5,7 +5,7 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
 1. the gait cycle is solved with the current worn geometry (the film sees
    ``d_c + d_h(Q(t)^T r_hat)``, model.md section 2) until periodic: warm-started from the previous
    update's periodic cycle (each step's guess moved by the change of the step before it,
-   :func:`hipwear.transient.corrected_guess`), whose record is also the reference of the first
+   :func:`hipwear.time_step.corrected_guess`), whose record is also the reference of the first
    periodicity test, so one cycle suffices when the update changed little; cycles are added until h_min(t)
    (:mod:`hipwear.transient`) *and* the cup wear per cycle change by less than
    ``periodic_tolerance`` between consecutive cycles, or until a cycle ends within that
