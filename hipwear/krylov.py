@@ -1,4 +1,4 @@
-"""Right-preconditioned restarted GMRES for the Newton directions of :mod:`hipwear.ehl`.
+"""Right-preconditioned restarted GMRES for the Newton directions of :mod:`hipwear.newton`.
 
 Flexible GMRES (Saad 1993, SIAM J Sci Comput 14:461; Saad, *Iterative Methods for Sparse
 Linear Systems*, 2nd ed., algorithm 9.6) with modified Gram-Schmidt and Givens rotations.  With

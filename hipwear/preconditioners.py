@@ -57,15 +57,16 @@ class SolveMemory:
     """What a sequence of related solves may reuse: the same time step of successive gait cycles.
 
     Each entry, under a key (the step index), holds the factorised preconditioner of the last
-    Newton iteration of that solve (or its row update, :meth:`PreconditionerBuilder.row_updated`) and
-    its reference merit (the convergence scale,
-    :meth:`hipwear.newton.NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of step k barely
-    changes from one cycle to the next, so the stored factorisation preconditions the next cycle's
-    step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per Newton iteration
-    either way) and its build (about 60 % of a warm step) is saved.  A stale preconditioner only
-    costs GMRES iterations, never accuracy (GMRES runs on the exact Jacobian); one that needed more
-    than ``_STORED_REBUILD`` of them is dropped, and the next build (the next Newton iteration, or
-    the same step of the next cycle) is stored instead.
+    Newton iteration of that solve (or its row update, :meth:`PreconditionerBuilder.row_updated`)
+    and its reference merit (the convergence scale,
+    :meth:`hipwear.newton.NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of
+    step k barely changes from one cycle to the next, so the stored factorisation preconditions
+    the next cycle's step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per
+    Newton iteration either way) and its build (about 60 % of a warm step) is saved.  A stale
+    preconditioner only costs GMRES iterations, never accuracy (GMRES runs on the exact
+    Jacobian); one that needed more than ``hipwear.newton._STORED_REBUILD`` of them is dropped,
+    and the next build (the next Newton iteration, or the same step of the next cycle) is stored
+    instead.
 
     The owner clears the memory whenever the geometry changes (the transient driver does at the
     start of every :meth:`~hipwear.transient.CycleSolver.run`, i.e. after every wear update), so a
@@ -143,8 +144,8 @@ class KeptPreconditioner:
     """The preconditioner a Newton solve keeps, with what it was built at.
 
     ``window`` and ``kind`` are None for one stored by the same step of the previous cycle, and
-    ``lin`` (the linearisation it was built from) is None for that one and for the semi-system.  ``columns``
-    holds the solves M^-1 e_i of its row updates (:meth:`PreconditionerBuilder.row_updated`) and
+    ``lin`` (the linearisation it was built from) is None for that one and for the semi-system.
+    ``columns`` holds the solves M^-1 e_i of its row updates (:meth:`PreconditionerBuilder.row_updated`) and
     ``border_mask`` the column mask of their rows outside the window.
     """
 
