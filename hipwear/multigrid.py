@@ -18,11 +18,12 @@ Full approximation scheme (Brandt 1977; Venner & Lubrecht 2000) on the cup grids
   correction of the film equation: the nm film is the small difference of um terms that differ
   between the grids' kernels), and the load target is W_c(I P) + (W - W_f(P)).
   The node kinds (fluid, cavitated, floor) that decide which rows carry a defect are those of the
-  merit (:mod:`hipwear.ehl`): the argmin of P, (H - h0)/D00 and -sigma (r - f).  With a tolerance
-  test on the film instead, a floor node whose film sits a little above h0 after a sweep passes its
-  (large) Reynolds residual to the coarse grid, and the cycle stalls near 1e-3 (measured at 129).
+  merit (:func:`hipwear.steady_problem.node_kinds`): the argmin of P, (H - h0)/D00 and
+  -sigma (r - f).  With a tolerance test on the film instead, a floor node whose film sits a
+  little above h0 after a sweep passes its (large) Reynolds residual to the coarse grid, and the
+  cycle stalls near 1e-3 (measured at 129).
 * **Coarsest grid**: one iteration per cycle of the semismooth Newton solver of
-  :mod:`hipwear.ehl` on the FAS problem (the load balance and the eccentricity X included): X is
+  :mod:`hipwear.newton` on the FAS problem (the load balance and the eccentricity X included): X is
   moved only there, as in Venner's force-balance treatment, and the fine grids take its value.
 * **Correction**: P += bilinear prolongation of (P_c - I P), projected to P >= 0.
 * **Second-order wedge** (``Numerics.wedge_scheme``, finest grid only, model.md 3.3): by defect
@@ -36,7 +37,7 @@ Full approximation scheme (Brandt 1977; Venner & Lubrecht 2000) on the cup grids
 Convergence is measured by the merit of the Newton solver (scaled complementarity residual and
 load error, over the cold-start residual), so the two solvers stop on the same criterion.
 
-Units: dimensionless inside (model.md section 5), as :class:`hipwear.ehl.SteadyProblem`.
+Units: dimensionless inside (model.md section 5), as :class:`hipwear.steady_problem.SteadyProblem`.
 """
 
 from __future__ import annotations
@@ -274,7 +275,7 @@ class _Level:
     def kinds_and_dual(self, pressure: FloatArray, film: FloatArray) -> tuple[np.ndarray, FloatArray]:
         """Return the merit's node kinds (FLUID 0, CAVITATED 1, FLOOR 2; -1 on the edges) and f - r.
 
-        The kinds are :func:`hipwear.ehl.node_kinds` of the residual r - f, the rule of the Newton
+        The kinds are :func:`hipwear.steady_problem.node_kinds` of the residual r - f, the rule of the Newton
         merit (see the module docstring for why the FAS defect must use that rule).
         """
         prob = self.prob
