@@ -157,6 +157,9 @@ class NewtonSolver:
         lr = prob.load_rows[:, self.interior] / np.linalg.norm(prob.w_target)
 
         assembled: list[sp.csr_matrix] = []
+        interior = self.interior  # the closure must not hold the solver: the kept preconditioner
+        # holds this linearisation, and a cycle solver -> preconditioner -> closure -> solver would
+        # keep every step's factorisations alive until Python's cyclic collector ran (README)
 
         def local_jacobian() -> sp.csr_matrix:
             # assembled only when a preconditioner is built or updated (once): GMRES applies the
@@ -173,7 +176,7 @@ class NewtonSolver:
                 cav_pos,
                 floor_pos,
                 float(prob.d00),
-                np.ascontiguousarray(prob.rigid_shape[self.interior[floor_pos]]),
+                np.ascontiguousarray(prob.rigid_shape[interior[floor_pos]]),
                 np.ascontiguousarray(lr),
             )
             assembled.append(sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3)))

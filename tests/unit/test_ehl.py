@@ -459,3 +459,34 @@ def test_the_window_dilation_equals_scipys_binary_dilation(n: int, steps: int) -
     mask = rng.random((n, n)) < 0.02
     mask[0, 3] = mask[n - 1, n - 1] = True  # on the edges
     assert np.array_equal(dilate(mask, steps), binary_dilation(mask, iterations=steps))
+
+
+def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_collector() -> None:
+    """The kept dense-window preconditioner holds the linearisation it was built from; nothing in
+    that chain may point back at the solver.  A cycle there kept every time step's factorisations
+    alive until Python's cyclic collector happened to run (session 17: a 257-node wear update
+    peaked at 2.96 GB, a 15 MC run at 129 nodes at 4.01 GB; README, Performance)."""
+    import gc
+    import weakref
+
+    from hipwear.ehl import _prolong
+    from hipwear.newton import NewtonSolver, damped_newton
+
+    result = _solve(33, True)
+    params = get_preset("head28")
+    params.numerics.grid = 33
+    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
+    pressure, ecc = _prolong(result, prob)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        solver = NewtonSolver(prob)
+        damped_newton(prob, 0.98 * pressure, ecc, tol=1e-8, load_tol=1e-4, max_iter=5, solver=solver)
+        kept = solver._cache
+        assert kept is not None and kept.lin is not None  # the chain under test was built
+        refs = [weakref.ref(solver), weakref.ref(kept.precond), weakref.ref(kept.lin)]
+        del solver, kept
+        assert [ref() is None for ref in refs] == [True, True, True]
+    finally:
+        if enabled:
+            gc.enable()
