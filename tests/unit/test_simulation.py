@@ -313,3 +313,38 @@ def test_a_file_without_update_scheme_resumes_explicitly(
     ds.to_netcdf(old, engine="h5netcdf")
     assert load_simulation(old).wear.update_scheme == "explicit"
     assert load_simulation(finished[1]).wear.update_scheme == "implicit"
+
+
+def test_a_wear_update_leaves_no_solver_to_the_cyclic_collector() -> None:
+    """Reference counting alone frees every time step's Newton solver and preconditioners.
+
+    What Python's cyclic collector has to find after a wear update (run with the collector off)
+    holds no solver object: a reference cycle through a solver kept each step's factorisations
+    alive until the collector happened to run (session 17: a 257-node wear update peaked at
+    2.96 GB instead of 1.48 GB; README, Performance).
+    """
+    import gc
+
+    sim = _simulation(2)
+    sim.step()
+    enabled = gc.isenabled()
+    gc.collect()
+    gc.disable()
+    gc.set_debug(gc.DEBUG_SAVEALL)
+    try:
+        sim.step()
+        gc.collect()
+        kinds = {type(obj).__name__ for obj in gc.garbage}
+    finally:
+        gc.set_debug(0)
+        gc.garbage.clear()
+        if enabled:
+            gc.enable()
+    held = kinds & {
+        "NewtonSolver",
+        "KeptPreconditioner",
+        "Linearisation",
+        "SchurPreconditioner",
+        "SteadyProblem",
+    }
+    assert held == set()
