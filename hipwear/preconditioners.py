@@ -171,12 +171,23 @@ class PreconditionerBuilder:
         self.idx_of = -np.ones(n * n, dtype=np.int64)
         self.idx_of[self.interior] = np.arange(self.interior.size)
         self._far: tuple[FloatArray, np.ndarray] | None = None
+        self._influence32: np.ndarray | None = None
 
-    def dense_elastic(self, rows_flat: np.ndarray, cols_flat: np.ndarray) -> FloatArray:
-        """Return Dbar[rows, cols] (dimensionless deformation at rows per unit P at cols)."""
-        out = np.empty((rows_flat.size, cols_flat.size))
+    def dense_elastic(self, rows_flat: np.ndarray, cols_flat: np.ndarray, single: bool = False) -> FloatArray:
+        """Return Dbar[rows, cols] (dimensionless deformation at rows per unit P at cols).
+
+        ``single``: in single precision (the kernel rounded to float32), for a Schur complement
+        that is factorised in single precision anyway (:mod:`hipwear.schur`).
+        """
+        if single:
+            if self._influence32 is None:
+                self._influence32 = self.prob.influence.astype(np.float32)
+            influence = self._influence32
+        else:
+            influence = self.prob.influence
+        out = np.empty((rows_flat.size, cols_flat.size), dtype=influence.dtype)
         gather_influence(
-            self.prob.influence,
+            influence,
             self.n,
             np.ascontiguousarray(rows_flat, dtype=np.int64),
             np.ascontiguousarray(cols_flat, dtype=np.int64),
@@ -281,19 +292,23 @@ class PreconditionerBuilder:
         columns = np.concatenate([window[~cav], window[cav]])
         wf = active_kind == FLUID
         wfl = active_kind == FLOOR
+        # the block of a Schur complement factorised in single precision is computed in single
+        # precision (session 17: a 1482-node window at 129 nodes in 13-17 against 23-25 ms; the
+        # main thread waited for it)
+        single = SchurPreconditioner.factorised_in_single(active_kind.size)
         dh_dep = dep = rows_wf = None
         if np.any(wf):
             dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
             dep = np.unique(dh_w.indices)
-            dh_dep = dh_w[:, dep]
+            dh_dep = dh_w[:, dep].astype(np.float32) if single else dh_w[:, dep]
             rows_wf = np.flatnonzero(wf)
 
         def dense_block() -> FloatArray:
-            dense = np.empty((active_kind.size, win_red.size))
+            dense = np.empty((active_kind.size, win_red.size), dtype=np.float32 if single else float)
             if dh_dep is not None and dep is not None:
                 for first in range(0, window.size, _DENSE_BLOCK):
                     cols = slice(first, first + _DENSE_BLOCK)
-                    dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols])
+                    dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols], single)
             if np.any(wfl):
                 blk = self.dense_elastic(window[~cav][wfl], columns)
                 blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order

@@ -43,7 +43,8 @@ class SchurPreconditioner:
     cavitated : ndarray of bool
         Which window nodes are cavitated.
     dense : ndarray (number of non-cavitated window nodes, window.size), or a future of one
-        Elastic block of the non-cavitated window rows over all window columns; a future
+        Elastic block of the non-cavitated window rows over all window columns (float32 where
+        the complement is factorised in single precision, :meth:`factorised_in_single`); a future
         (:func:`hipwear._parallel.start`: computed on the helper thread) is waited for only
         after the sparse part is factorised.
     cavitated_all : ndarray of int
@@ -122,13 +123,13 @@ class SchurPreconditioner:
         if not isinstance(dense, np.ndarray):
             dense = dense.result()  # computed on the helper thread meanwhile
         if dense_split:
-            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:])
+            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:], dtype=float)
         else:
-            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated])
+            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated], dtype=float)
         # a large complement is assembled and factorised in single precision (about twice as
         # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
         # accuracy)
-        self.single = z.size > _SINGLE_SCHUR_ABOVE
+        self.single = self.factorised_in_single(n_w)
         schur = np.empty((z.size, z.size), dtype=np.float32 if self.single else float)
         schur[:n_w, :n_w] = dense_keep
         schur[:n_w, n_w:] = 0.0
@@ -140,6 +141,11 @@ class SchurPreconditioner:
         self.a_zf = a_zf
         self.n_w = n_w
         self.lu_s = sla.lu_factor(schur, check_finite=False, overwrite_a=True)
+
+    @staticmethod
+    def factorised_in_single(window_unknowns: int) -> bool:
+        """Whether the Schur complement of this many non-cavitated window nodes (and X) is float32."""
+        return window_unknowns + 3 > _SINGLE_SCHUR_ABOVE
 
     @property
     def nbytes(self) -> int:

@@ -23,6 +23,23 @@ def _solve(grid: int, floor: bool, kernel: str = "layered", inclination: float =
     return solve_steady(params, OperatingPoint(load=3000.0, omega=2.0))
 
 
+def _prolonged(grid: int):
+    """The Newton tests' set-up: a fresh Head 28 problem at 3 kN, 2 rad/s (floor on), a Newton
+    solver for it, and the iterate of the converged solution (:func:`_solve`) taken onto it."""
+    from hipwear.ehl import _prolong
+    from hipwear.newton import NewtonSolver
+    from hipwear.steady_problem import row_scaling
+
+    result = _solve(grid, True)
+    params = get_preset("head28")
+    params.numerics.grid = grid
+    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
+    solver = NewtonSolver(prob)
+    pressure, ecc = _prolong(result, prob)
+    it = solver.evaluate(pressure, ecc, row_scaling(prob, pressure, prob.film(pressure, ecc)))
+    return prob, solver, it
+
+
 def test_smoke_steady_33_grid_balances_load_and_respects_the_floor() -> None:
     """Converges from a cold start; p >= 0, h >= h_0, load error below 1e-4 (issue 2, acc. 5)."""
     result = _solve(33, True)
@@ -195,9 +212,6 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     import scipy.sparse as sp
 
     from hipwear._kernels.assembly import local_jacobian_csr
-    from hipwear.ehl import _prolong
-    from hipwear.newton import NewtonSolver
-    from hipwear.steady_problem import row_scaling
 
     rng = np.random.default_rng(12)
     m = 40
@@ -228,13 +242,7 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     assembled = sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3))
     _assert_same_csr(assembled, _coordinate_assembly(*args))
 
-    result = _solve(33, True)
-    params = get_preset("head28")
-    params.numerics.grid = 33
-    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
-    solver = NewtonSolver(prob)
-    pressure, ecc = _prolong(result, prob)
-    it = solver.evaluate(pressure, ecc, row_scaling(prob, pressure, prob.film(pressure, ecc)))
+    prob, solver, it = _prolonged(33)
     lin = solver.linearise(it)
     assert lin.floor_pos.size > 0 and lin.cav_pos.size > 0
     interior = prob.interior
@@ -469,14 +477,10 @@ def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_col
     import gc
     import weakref
 
-    from hipwear.ehl import _prolong
     from hipwear.newton import NewtonSolver, damped_newton
 
-    result = _solve(33, True)
-    params = get_preset("head28")
-    params.numerics.grid = 33
-    prob = SteadyProblem(params, np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0]))
-    pressure, ecc = _prolong(result, prob)
+    prob, _, start = _prolonged(33)
+    pressure, ecc = start.pressure, start.ecc
     enabled = gc.isenabled()
     gc.disable()
     try:
@@ -490,3 +494,41 @@ def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_col
     finally:
         if enabled:
             gc.enable()
+
+
+def test_the_single_precision_dense_block_preconditions_as_the_double_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A window whose Schur complement is factorised in single precision gets its dense elastic
+    block in single precision too (kernel rounded to float32): the gathered influence block is
+    the double one rounded, and the preconditioner's solves agree with an all-double build to
+    float32 accuracy (65 nodes, the 3 kN contact: a window of several hundred nodes).  Measured:
+    4.1-4.4e-5 relative, against 4.2-5.8e-5 for a double block in the single-precision complement
+    (the code before session 17): the complement's float32 LU sets the level."""
+    from hipwear.newton import contact_window
+    from hipwear.schur import SchurPreconditioner
+
+    prob, solver, it = _prolonged(65)
+    n = prob.grid.n
+    interior_mask = np.zeros((n, n), dtype=bool)
+    interior_mask[1:-1, 1:-1] = True
+    window = contact_window(prob, it, interior_mask)
+    active = int(np.count_nonzero(it.kind[solver.idx_of[window]] != CAVITATED))
+    assert SchurPreconditioner.factorised_in_single(active)
+
+    builder = solver.builder
+    block = builder.dense_elastic(window, window, single=True)
+    assert block.dtype == np.float32
+    np.testing.assert_array_equal(block, builder.dense_elastic(window, window).astype(np.float32))
+
+    lin = solver.linearise(it)
+    single = builder.dense_window(lin, it.kind, window)
+    monkeypatch.setattr(SchurPreconditioner, "factorised_in_single", staticmethod(lambda unknowns: False))
+    double = builder.dense_window(lin, it.kind, window)
+    assert single.single and not double.single
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        b = rng.standard_normal(prob.interior.size + 3)
+        x_double = double.solve(b)
+        rel = np.linalg.norm(single.solve(b) - x_double) / np.linalg.norm(x_double)
+        assert rel < 1e-4
