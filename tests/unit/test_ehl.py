@@ -473,7 +473,7 @@ def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_col
     """The kept dense-window preconditioner holds the linearisation it was built from; nothing in
     that chain may point back at the solver.  A cycle there kept every time step's factorisations
     alive until Python's cyclic collector happened to run (session 17: a 257-node wear update
-    peaked at 2.96 GB, a 15 MC run at 129 nodes at 4.01 GB; README, Performance)."""
+    peaked at 2.96 GB instead of 1.48 GB; README, Performance)."""
     import gc
     import weakref
 
