@@ -108,7 +108,7 @@ def _phi_face(H, i, j, u, so, n1):
     return u * H[i, j + 1]
 
 
-@jit
+@jit_inline
 def _put3(rows, cols, vals, k, r, c_up, c_uu, c_dn, w_up, w_uu, w_dn, scale):
     """Append the (up, upup, down) derivative triplets, skipping zero weights; return new k."""
     rows[k] = r
@@ -128,7 +128,7 @@ def _put3(rows, cols, vals, k, r, c_up, c_uu, c_dn, w_up, w_uu, w_dn, scale):
     return k
 
 
-@jit
+@jit_inline
 def _add_theta_face(rows, cols, vals, k, r, H, i, j, u, coef, so, n0, n1):
     """Append d(coef * u * H_face)/dH of the theta face (i, i+1) to the triplets; return new k."""
     if u >= 0.0:
@@ -146,7 +146,7 @@ def _add_theta_face(rows, cols, vals, k, r, H, i, j, u, coef, so, n0, n1):
     return _put3(rows, cols, vals, k, r, (i + 1) * n1 + j, 0, 0, 1.0, 0.0, 0.0, coef * u)
 
 
-@jit
+@jit_inline
 def _add_phi_face(rows, cols, vals, k, r, H, i, j, u, coef, so, n1):
     """Append d(coef * u * H_face)/dH of the phi face (j, j+1) to the triplets; return new k."""
     if u >= 0.0:
@@ -239,7 +239,7 @@ def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc,
         kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j - 1, gp[i, j - 1], -cp, so, n1)
 
 
-@jit
+@jit_inline
 def _theta_face_self(H, i, j, u, so, n0, c):
     """d(u * H_face)/dH[c, j] of the theta face (i, i+1), for c = i or i + 1."""
     if u >= 0.0:
@@ -253,7 +253,7 @@ def _theta_face_self(H, i, j, u, so, n0, c):
     return 1.0 if c == i + 1 else 0.0
 
 
-@jit
+@jit_inline
 def _phi_face_self(H, i, j, u, so, n1, c):
     """d(u * H_face)/dH[i, c] of the phi face (j, j+1) over u, for c = j or j + 1."""
     if u >= 0.0:

@@ -55,6 +55,8 @@ def test_the_elimination_tree_is_the_first_subdiagonal_entry_of_each_column() ->
 def test_solves_match_dense_solves_for_one_and_several_right_hand_sides() -> None:
     c = _grid_spd(12, 10, seed=3)
     chol = SparseCholesky.from_matrix(c)
+    # the L^T solve sums each column in two interleaved partial sums: odd and even lengths both occur
+    assert set(np.diff(chol.lp) % 2) == {0, 1}
     rng = np.random.default_rng(4)
     b1, b3 = rng.normal(size=120), rng.normal(size=(120, 3))
     np.testing.assert_allclose(chol.solve(b1), np.linalg.solve(c.toarray(), b1), rtol=1e-10, atol=1e-12)
