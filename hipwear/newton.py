@@ -50,6 +50,13 @@ _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterati
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 
 _STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
+# GMRES (restart length, restart cycles) a kept dense-window preconditioner gets before it is rebuilt
+# (the semi-system one, which needs 16-21 iterations even when fresh, gets _GMRES_REBUILD): a fresh
+# dense-window build needs 1.3-1.9 iterations on average, a stale one that fails would run the whole
+# budget first.  Measured, Head 28, wear update 2 (session 18): at 129 nodes 42 of 383 directions
+# started from a stored preconditioner that failed, after 31-34 iterations each (about 1300 of the
+# update's 2000), and 12 of the 83 that passed needed more than 10; at 65 nodes 13 of 352 failed.
+_STALE_DENSE = (10, 1)
 
 # the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
 # of 1e-2; a 129-node wear update 29.9 against 37.5 s, as many GMRES iterations: the window's
@@ -230,7 +237,10 @@ class NewtonSolver:
         if kept:
             # a kept (stale) preconditioner gets a short budget; past it, a fresh one is cheaper
             # than the long GMRES a stale one can need (measured at 257 nodes: 133-160 iterations)
-            sol, info = run_gmres(_GMRES_REBUILD // 3, 3)  # restarts check the true residual
+            if window.size > _DENSE_WINDOW_MAX:  # the semi-system: restarts check the true residual
+                sol, info = run_gmres(_GMRES_REBUILD // 3, 3)
+            else:
+                sol, info = run_gmres(*_STALE_DENSE)
             if info > 0:
                 self._cache = None
                 if self._memory is not None:

@@ -532,3 +532,44 @@ def test_the_single_precision_dense_block_preconditions_as_the_double_one(
         x_double = double.solve(b)
         rel = np.linalg.norm(single.solve(b) - x_double) / np.linalg.norm(x_double)
         assert rel < 1e-4
+
+
+def test_a_stale_dense_window_preconditioner_gets_one_short_gmres_cycle_before_the_rebuild() -> None:
+    """A preconditioner stored by another operating point (as after a wear update, or a step of
+    the previous cycle that has moved) is tried for one GMRES cycle of ``_STALE_DENSE`` (10)
+    iterations, then rebuilt and stored; the direction is the fresh build's to GMRES accuracy.
+    (It used to get three such cycles, 30 iterations: README, session 18.)"""
+    from hipwear.ehl import _prolong
+    from hipwear.newton import _STALE_DENSE, NewtonSolver, contact_window
+    from hipwear.preconditioners import SolveMemory
+    from hipwear.steady_problem import row_scaling
+
+    prob, fresh_solver, it = _prolonged(33)
+    mask = np.zeros(prob.grid.shape, dtype=bool)
+    mask[1:-1, 1:-1] = True
+    window = contact_window(prob, it, mask)
+    sigma = row_scaling(prob, it.pressure, it.film)
+    dp_fresh, dx_fresh = fresh_solver.newton_direction(it, window, rtol=1e-6, sigma=sigma)
+    fresh = fresh_solver.gmres_iterations
+
+    # a preconditioner of the light swing-phase load, stored under the step's key
+    memory = SolveMemory()
+    light = SteadyProblem(prob.params, np.array([0.0, 300.0, 0.0]), np.array([0.5, 0.0, 0.0]))
+    light.memory, light.memory_key = memory, 7
+    light_solver = NewtonSolver(light)
+    p_light, x_light = _prolong(_solve(33, True), light)
+    sigma_light = row_scaling(light, p_light, light.film(p_light, x_light))
+    it_light = light_solver.evaluate(p_light, x_light, sigma_light)
+    light_solver.newton_direction(it_light, window, rtol=1e-3, sigma=sigma_light)
+    stale = memory.preconditioner(7)
+    assert stale is not None
+
+    prob.memory, prob.memory_key = memory, 7
+    solver = NewtonSolver(prob)
+    dp, dx = solver.newton_direction(it, window, rtol=1e-6, sigma=sigma)
+    assert solver.rebuilds == 1, "the stale preconditioner failed and was rebuilt"
+    assert solver.gmres_iterations == _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
+    assert memory.preconditioner(7) is not stale
+    scale = float(np.abs(dp_fresh).max())
+    np.testing.assert_allclose(dp, dp_fresh, atol=1e-5 * scale)
+    np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
