@@ -348,6 +348,62 @@ def _geometry_key(geometry: Geometry, material: Material) -> tuple[float, ...]:
     )
 
 
+# scipy.fft's own transforms (pocketfft) called without the public wrappers: their dispatch, the
+# zero-padded copies and the fresh outputs cost as much as the transforms at 65 nodes.  Session 19,
+# one deformation, this machine: 0.73 -> 0.53 ms at 65 nodes, 2.99-4.94 -> 2.43-2.57 ms at 129; the
+# same bits.  A private module, so it is used only after it reproduced the public path exactly on a
+# test field (:func:`_direct_fft_works`); any other scipy falls back to the public wrappers.
+try:  # pragma: no cover - depends on the installed scipy
+    from scipy.fft._pocketfft import pypocketfft as _pocketfft
+except ImportError:  # pragma: no cover
+    _pocketfft = None
+_DIRECT_FFT: list[bool] = []  # the self-test's verdict, once per process
+_NORM_NONE, _NORM_BY_N = 0, 2  # pocketfft's inorm codes: no scaling, 1/n
+
+
+def _direct_convolution(p: FloatArray, kernel_q: np.ndarray, cols: int) -> FloatArray:
+    """Return the (n, cols) linear convolution of ``p`` with the kernel transform ``kernel_q``.
+
+    The pruned transforms of :meth:`ElasticKernel.deformation` by pocketfft directly: real row
+    transforms of the n zero-padded pressure rows, complex column transforms over all ``rows``
+    of the padded spectrum (its last rows zero), the product, the inverse column transforms and
+    the inverse real row transforms of the first n rows.  Fresh buffers per call (thread-safe).
+    """
+    assert _pocketfft is not None
+    n = p.shape[0]
+    rows, m = kernel_q.shape
+    padded = np.zeros((n, cols))
+    padded[:, : p.shape[1]] = p
+    spectrum = np.empty((rows, m), dtype=complex)
+    _pocketfft.r2c(padded, (1,), True, _NORM_NONE, spectrum[:n], 1)
+    spectrum[n:] = 0.0
+    _pocketfft.c2c(spectrum, (0,), True, _NORM_NONE, spectrum, 1)
+    np.multiply(spectrum, kernel_q, out=spectrum)
+    _pocketfft.c2c(spectrum, (0,), False, _NORM_BY_N, spectrum, 1)
+    full = np.empty((n, cols))
+    _pocketfft.c2r(spectrum[:n], (1,), cols, False, _NORM_BY_N, full, 1)
+    return full
+
+
+def _direct_fft_works() -> bool:
+    """Return whether :func:`_direct_convolution` reproduces the public scipy.fft path exactly."""
+    if not _DIRECT_FFT:
+        ok = False
+        if _pocketfft is not None:
+            rng = np.random.default_rng(7)
+            n, size = 9, 18
+            p = rng.random((n, n))
+            kernel_q = scipy.fft.rfft2(rng.random((size, size)))
+            spectrum = scipy.fft.fft(scipy.fft.rfft(p, n=size, axis=1), n=size, axis=0) * kernel_q
+            expect = scipy.fft.irfft(scipy.fft.ifft(spectrum, axis=0)[:n], n=size, axis=1)
+            try:
+                ok = bool(np.array_equal(_direct_convolution(p, kernel_q, size), expect))
+            except (TypeError, ValueError, RuntimeError, AttributeError):
+                ok = False
+        _DIRECT_FFT.append(ok)
+    return _DIRECT_FFT[0]
+
+
 _CACHE: OrderedDict[tuple[Any, ...], ElasticKernel] = OrderedDict()
 _CACHE_SIZE = 12
 # from this grid on, each axis pass of the deformation FFT runs in two halves on the two cores
@@ -459,10 +515,13 @@ class ElasticKernel:
         if n >= _SPLIT_FFT_FROM:
             return self._deformation_in_halves(p, out)
         rows, cols = self.fft_shape
-        p_q = scipy.fft.fft(scipy.fft.rfft(p, n=cols, axis=1), n=rows, axis=0, overwrite_x=True)
-        p_q *= self._kernel_q
-        half = scipy.fft.ifft(p_q, axis=0, overwrite_x=True)[:n]
-        full = scipy.fft.irfft(half, n=cols, axis=1)
+        if _direct_fft_works():
+            full = _direct_convolution(p, self._kernel_q, cols)
+        else:
+            p_q = scipy.fft.fft(scipy.fft.rfft(p, n=cols, axis=1), n=rows, axis=0, overwrite_x=True)
+            p_q *= self._kernel_q
+            half = scipy.fft.ifft(p_q, axis=0, overwrite_x=True)[:n]
+            full = scipy.fft.irfft(half, n=cols, axis=1)
         if out is None:
             return np.array(full[:, :n])
         out[...] = full[:, :n]

@@ -278,6 +278,28 @@ def test_fft_deformation_equals_direct_sum(kind: str) -> None:
         k.deformation(np.zeros((n, n + 1)))
 
 
+@pytest.mark.parametrize("n", [17, 65])
+def test_direct_pocketfft_deformation_is_bit_identical_to_the_public_scipy_path(
+    n: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The deformation through pocketfft directly (session 19) gives the same bits as the public
+    scipy.fft wrappers, and a scipy without the private module falls back to those."""
+    import hipwear.elasticity as elasticity
+
+    grid = CupGrid(n, 0.4, H28.geometry.head_radius_m)
+    k = ElasticKernel.build(grid, H28.geometry, MAT, "layered")
+    p = np.random.default_rng(11).uniform(0, 5e7, (n, n))
+    assert elasticity._direct_fft_works()  # the installed scipy provides it (else the fast path is lost)
+    direct = k.deformation(p)
+    monkeypatch.setattr(elasticity, "_DIRECT_FFT", [False])
+    public = k.deformation(p)
+    np.testing.assert_array_equal(direct, public)
+    monkeypatch.setattr(elasticity, "_DIRECT_FFT", [])
+    monkeypatch.setattr(elasticity, "_pocketfft", None)
+    assert not elasticity._direct_fft_works()
+    np.testing.assert_array_equal(k.deformation(p), public)
+
+
 def test_kernel_cache_ignores_inclination() -> None:
     """The kernel does not depend on the inclination: one cached object per (n, R, bearing, kind)."""
     g = H28.geometry
