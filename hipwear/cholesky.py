@@ -24,6 +24,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from ._kernels import cholesky as kern
+from ._kernels.blocks import upper_csc
 from .grid import FloatArray
 
 __all__ = ["ScaledSymmetricSolver", "SparseCholesky", "grid_elimination_rank"]
@@ -135,14 +136,16 @@ class ScaledSymmetricSolver:
         perm = np.argsort(rank, kind="stable")  # position q in the order holds node perm[q]
         inv = np.empty(n, dtype=np.int64)
         inv[perm] = np.arange(n)
-        self.scale = np.asarray(row_scale, dtype=float)
-        pr, pc = inv[row], inv[col]
-        upper = pr <= pc
-        by_col = np.argsort(pc[upper], kind="stable")
-        indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(pc[upper], minlength=n), out=indptr[1:])
-        data = -val[upper] / self.scale[row[upper]]
-        self.chol = SparseCholesky(indptr, pr[upper][by_col], data[by_col])
+        self.scale = np.ascontiguousarray(row_scale, dtype=float)
+        # the upper triangle of C = -A / s in the elimination order, as compressed columns (one pass)
+        indptr, indices, data = upper_csc(
+            np.ascontiguousarray(row, dtype=np.int64),
+            np.ascontiguousarray(col, dtype=np.int64),
+            np.ascontiguousarray(val, dtype=float),
+            self.scale,
+            inv,
+        )
+        self.chol = SparseCholesky(indptr, indices, data)
         self.perm = perm
 
     @property

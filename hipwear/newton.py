@@ -32,7 +32,7 @@ from .steady_problem import (
     FLUID,
     SteadyProblem,
     hamrock_dowson_central,
-    hertz_start,
+    hertz_start_deformed,
     node_kinds,
     row_scaling,
 )
@@ -337,9 +337,10 @@ class NewtonSolver:
                 h_target = max(
                     hamrock_dowson_central(prob) / prob.clearance, 2.0 * prob.h0 if prob.floor else 0.0
                 )
-                pressure, ecc = hertz_start(prob, h_target)
-                sigma = row_scaling(prob, pressure, prob.film(pressure, ecc))
-                self._reference = self.evaluate(pressure, ecc, sigma).merit
+                pressure, ecc, deformation = hertz_start_deformed(prob, h_target)
+                film = prob.rigid_film(ecc) + deformation + prob.extra_film  # prob.film's sum, 1 FFT saved
+                sigma = row_scaling(prob, pressure, film)
+                self._reference = self.evaluate(pressure, ecc, sigma, film=film).merit
             finally:
                 prob.operator.wedge_factor = factor
             if self._memory is not None:

@@ -15,6 +15,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
+from ._kernels.blocks import split_blocks
 from .cholesky import ScaledSymmetricSolver
 from .grid import FloatArray
 
@@ -90,27 +91,29 @@ class SchurPreconditioner:
         f = np.flatnonzero(sparse_part)
         self.f, self.z, self.c = f, z, c
         self.cav_cols = window[cavitated]
-        blocks = _split_blocks(sp.csr_matrix(jac), f, z, c)
-        self.a_fc = blocks.sparse(0, 2, (f.size, c.size))
-        self.a_zc = blocks.sparse(1, 2, (z.size, c.size))
-        a_zf = blocks.sparse(1, 0, (z.size, f.size))
+        ff, fz, zz, fc, zf, zc = _split_blocks(sp.csr_matrix(jac), f, z, c)
+        self.a_fc = _csr(fc, (f.size, c.size))
+        self.a_zc = _csr(zc, (z.size, c.size))
+        a_zf = _csr(zf, (z.size, f.size))
         self.lu_ff: Any = None
         if far_field is not None:
             row_scale, rank = far_field
             try:
-                self.lu_ff = ScaledSymmetricSolver(*blocks.triplets(0, 0), row_scale[f], rank[f])
+                self.lu_ff = ScaledSymmetricSolver(ff[0], ff[1], ff[2], row_scale[f], rank[f])
             except np.linalg.LinAlgError:  # not symmetric positive definite after all: LU
                 self.lu_ff = None
         if self.lu_ff is None:
             # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
             # structure (fewer fill-ins and a faster factorisation than COLAMD)
             self.lu_ff = spl.splu(
-                blocks.sparse(0, 0, (f.size, f.size)).tocsc(),
+                sp.csc_matrix((ff[2], (ff[0], ff[1])), shape=(f.size, f.size)),
                 permc_spec="MMD_AT_PLUS_A",
                 diag_pivot_thresh=0.1,
                 options={"SymmetricMode": True},
             )
-        nz_cols = blocks.columns(0, 1)
+        present = np.zeros(z.size, dtype=bool)
+        present[fz[1]] = True
+        nz_cols = np.flatnonzero(present)  # the window columns the far field couples to, ascending
         if not exact_border:
             # keep the eccentricity columns exact, drop the window-border couplings (GMRES restores
             # them): one RHS per border node would cost more than the rest of the build
@@ -118,7 +121,7 @@ class SchurPreconditioner:
         self.nz_cols = nz_cols
         y = np.zeros((f.size, 0))
         if nz_cols.size:
-            y = self.lu_ff.solve(blocks.dense_columns(0, 1, f.size, nz_cols))
+            y = self.lu_ff.solve(_dense_columns(fz, f.size, nz_cols))
         self.y = y
         if not isinstance(dense, np.ndarray):
             dense = dense.result()  # computed on the helper thread meanwhile
@@ -134,7 +137,7 @@ class SchurPreconditioner:
         schur[:n_w, :n_w] = dense_keep
         schur[:n_w, n_w:] = 0.0
         schur[n_w:] = 0.0
-        zz_rows, zz_cols, zz_vals = blocks.triplets(1, 1)
+        zz_rows, zz_cols, zz_vals = zz
         schur[zz_rows, zz_cols] += zz_vals  # positions are unique (duplicates summed)
         if nz_cols.size:
             schur[:, nz_cols] -= a_zf @ y
@@ -179,58 +182,44 @@ class SchurPreconditioner:
         return out
 
 
-class _Blocks:
-    """Entries of a sparse matrix sorted into the blocks of a partition of its rows and columns."""
-
-    def __init__(
-        self, group_row: np.ndarray, group_col: np.ndarray, row: np.ndarray, col: np.ndarray, val: FloatArray
-    ) -> None:
-        self.group_row, self.group_col = group_row, group_col
-        self.row, self.col, self.val = row, col, val
-
-    def _pick(self, gr: int, gc: int) -> np.ndarray:
-        return np.flatnonzero((self.group_row == gr) & (self.group_col == gc))
-
-    def sparse(self, gr: int, gc: int, shape: tuple[int, int]) -> sp.csr_matrix:
-        """Block (gr, gc) as CSR (positions within the groups)."""
-        k = self._pick(gr, gc)
-        row = self.row[k]
-        if row.size > 1 and np.any(row[1:] < row[:-1]):  # groups not in increasing order
-            return sp.csr_matrix((self.val[k], (row, self.col[k])), shape=shape)
-        indptr = np.zeros(shape[0] + 1, dtype=np.int64)
-        np.cumsum(np.bincount(row, minlength=shape[0]), out=indptr[1:])
-        return sp.csr_matrix((self.val[k], self.col[k], indptr), shape=shape)
-
-    def triplets(self, gr: int, gc: int) -> tuple[np.ndarray, np.ndarray, FloatArray]:
-        """Block (gr, gc) as (rows, columns, values), positions within the groups."""
-        k = self._pick(gr, gc)
-        return self.row[k], self.col[k], self.val[k]
-
-    def columns(self, gr: int, gc: int) -> np.ndarray:
-        """Sorted positions of the columns of block (gr, gc) that hold an entry."""
-        return np.unique(self.col[self._pick(gr, gc)])
-
-    def dense_columns(self, gr: int, gc: int, n_rows: int, cols: np.ndarray) -> FloatArray:
-        """Columns ``cols`` (sorted positions) of block (gr, gc) as a dense (n_rows, cols.size) array."""
-        k = self._pick(gr, gc)
-        k = k[np.isin(self.col[k], cols)]
-        out = np.zeros((n_rows, cols.size))
-        out[self.row[k], np.searchsorted(cols, self.col[k])] = self.val[k]
-        return out
+_Block = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def _split_blocks(jac: sp.csr_matrix, *groups: np.ndarray) -> _Blocks:
-    """Sort the entries of ``jac`` by the groups (index arrays partitioning rows and columns) they join.
+def _split_blocks(
+    jac: sp.csr_matrix, f: np.ndarray, z: np.ndarray, c: np.ndarray
+) -> tuple[_Block, _Block, _Block, _Block, _Block, _Block]:
+    """Return the blocks ff, fz, zz (triplets) and fc, zf, zc (compressed rows) of ``jac``.
 
-    One vectorised pass over the entries instead of a fancy-indexed slice per block.
+    ``f``, ``z`` and ``c`` partition the reduced indices, each ascending
+    (:func:`hipwear._kernels.blocks.split_blocks`).
     """
-    jac.sum_duplicates()
+    for name, idx in (("f", f), ("z", z), ("c", c)):
+        if idx.size > 1 and np.any(idx[1:] <= idx[:-1]):
+            raise ValueError(f"the Schur preconditioner's {name} indices must be ascending (a sorted window)")
+    jac.sum_duplicates()  # canonical rows: ascending columns, no repeats
     size = jac.shape[0]
     group = np.full(size, -1, dtype=np.int64)
     pos = np.zeros(size, dtype=np.int64)
-    for g, idx in enumerate(groups):
+    for g, idx in enumerate((f, z, c)):
         group[idx] = g
         pos[idx] = np.arange(idx.size)
-    row = np.repeat(np.arange(size), np.diff(jac.indptr))
-    col = jac.indices
-    return _Blocks(group[row], group[col], pos[row], pos[col], jac.data)
+    indptr = np.asarray(jac.indptr, dtype=np.int64)
+    indices = np.asarray(jac.indices, dtype=np.int64)
+    ff, fz, zz, fc, zf, zc = split_blocks(indptr, indices, jac.data, group, pos, f.size, z.size)
+    return ff, fz, zz, fc, zf, zc
+
+
+def _csr(block: _Block, shape: tuple[int, int]) -> sp.csr_matrix:
+    """Return an (indptr, indices, values) block as a CSR matrix."""
+    indptr, indices, values = block
+    return sp.csr_matrix((values, indices, indptr), shape=shape)
+
+
+def _dense_columns(block: _Block, n_rows: int, cols: np.ndarray) -> FloatArray:
+    """Return columns ``cols`` (sorted positions) of a triplet block as a dense (n_rows, cols.size) array."""
+    rows, columns, values = block
+    at = np.minimum(np.searchsorted(cols, columns), cols.size - 1)
+    k = np.flatnonzero(cols[at] == columns)
+    out = np.zeros((n_rows, cols.size))
+    out[rows[k], at[k]] = values[k]
+    return out

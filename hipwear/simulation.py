@@ -253,6 +253,7 @@ class Simulation:
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
         self._worn = False
+        self._gaps: dict[float, FloatArray] = {}  # wear gap by time within the cycle, this geometry
         self._cycle_volume = math.nan
         self._run_volumes: list[float] = []
         self._run_rates: list[FloatArray] = []
@@ -284,7 +285,13 @@ class Simulation:
         """Extra gap opened by wear at time t (s): d_c + d_h(Q(t)^T r_hat) (m), model.md section 2."""
         if not self._worn:
             return np.zeros(self.grid.shape)
-        return self.state.depth_on_cup(self.profile.rotation(t))
+        # the same steps recur in every cycle of an update: each head sampling is done once per update
+        gap = self._gaps.get(t)
+        if gap is None:
+            gap = self.state.depth_on_cup(self.profile.rotation(t))
+            gap.setflags(write=False)
+            self._gaps[t] = gap
+        return gap
 
     def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
         # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase)
@@ -426,6 +433,7 @@ class Simulation:
         else:
             self.state.update(wear.cup, wear.head, interval)
         self._worn = True
+        self._gaps.clear()
         self.restart = RestartState(result.steps, record, self._cycle_volume)
         seconds = (
             time.perf_counter() - t0 + (self.history[-1].seconds if self.history else self.seconds_before)
@@ -493,4 +501,5 @@ class Simulation:
         self.restart = restart
         self._cycle_volume = restart.cycle_volume_m3
         self._worn = bool(history)
+        self._gaps.clear()
         self.seconds_before = float(seconds)

@@ -39,6 +39,7 @@ __all__ = [
     "SteadyResult",
     "hamrock_dowson_central",
     "hertz_start",
+    "hertz_start_deformed",
     "node_kinds",
     "row_scaling",
 ]
@@ -244,6 +245,18 @@ class SteadyProblem:
 
 def hertz_start(prob: SteadyProblem, film_target: float) -> tuple[FloatArray, FloatArray]:
     """Return a Hertzian pressure (R', E', model.md 10.4) and an eccentricity giving min H = film_target."""
+    pressure, ecc, _ = hertz_start_deformed(prob, film_target)
+    return pressure, ecc
+
+
+def hertz_start_deformed(
+    prob: SteadyProblem, film_target: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return :func:`hertz_start`'s (pressure, eccentricity) and the pressure's deformation Dl.
+
+    ``prob.rigid_film(ecc) + Dl + prob.extra_film`` is then ``prob.film(pressure, ecc)`` to the
+    bit, without a second FFT.
+    """
     u_f = prob.load / float(np.linalg.norm(prob.load))
     gamma_a = min(_hertz(prob)["half_angle_rad"], 1.2)
     cos_g = np.tensordot(u_f, prob.grid.r_hat, axes=1)
@@ -253,10 +266,11 @@ def hertz_start(prob: SteadyProblem, film_target: float) -> tuple[FloatArray, Fl
     p[:, [0, -1]] = 0.0
     w = prob.load_of(p)
     pressure = p * float(np.dot(prob.w_target, u_f) / np.dot(w, u_f))
-    dl = prob.deformation(pressure) + prob.extra_film
+    deformation = prob.deformation(pressure)
+    dl = deformation + prob.extra_film
     mask = cos_g > 0.2
     s = float(np.min((1.0 + dl[mask] - film_target) / cos_g[mask]))
-    return pressure, s * u_f
+    return pressure, s * u_f, deformation
 
 
 def _hertz(prob: SteadyProblem) -> dict[str, float]:

@@ -348,3 +348,19 @@ def test_a_wear_update_leaves_no_solver_to_the_cyclic_collector() -> None:
         "SteadyProblem",
     }
     assert held == set()
+
+
+def test_the_wear_gap_is_sampled_once_per_step_time_and_update() -> None:
+    """The head sampling of the gap (d_c + d_h(Q^T r_hat)) is kept for the cycles of one update
+    and redone after the geometry changes; the kept array is the fresh sampling, read-only."""
+    sim = _simulation(2)
+    gen = sim.snapshots()
+    next(gen)
+    t = float(sim.solver.times[3])
+    first = sim._gap(t)
+    assert sim._gap(t) is first and not first.flags.writeable
+    np.testing.assert_array_equal(first, sim.state.depth_on_cup(sim.profile.rotation(t)))
+    next(gen)
+    after = sim._gap(t)
+    np.testing.assert_array_equal(after, sim.state.depth_on_cup(sim.profile.rotation(t)))
+    assert float(np.max(after - first)) > 0.0  # the second update deepened the scar

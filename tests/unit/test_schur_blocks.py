@@ -1,0 +1,71 @@
+"""The Schur preconditioner's block split and far-field matrix kernels against their NumPy twins."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from hipwear._kernels.blocks import split_blocks, upper_csc
+from hipwear.schur import SchurPreconditioner, _split_blocks
+from tests.kernels.gold_blocks import split_blocks_gold, upper_csc_gold
+
+
+def _partition(rng: np.random.Generator, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    labels = rng.integers(0, 3, size)
+    labels[-3:] = 1  # the eccentricity unknowns belong to z
+    return tuple(np.flatnonzero(labels == g) for g in range(3))  # type: ignore[return-value]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_split_blocks_equals_the_numpy_split_exactly(seed: int) -> None:
+    """Every block's rows, columns and values, in the same order, and the same compressed rows
+    (the arrays the CSR products then sum in the same order: bit-identical preconditioners)."""
+    rng = np.random.default_rng(seed)
+    size = 150
+    jac = sp.random(size, size, density=0.06, random_state=seed, format="csr")
+    jac.setdiag(1.0 + rng.random(size))
+    f, z, c = _partition(rng, size)
+    got = dict(zip(("ff", "fz", "zz", "fc", "zf", "zc"), _split_blocks(jac.copy(), f, z, c), strict=True))
+    gold = split_blocks_gold(jac, f, z, c)
+    for name, arrays in gold.items():
+        for a, b in zip(got[name], arrays, strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=name)
+    assert sum(got[name][2].size for name in got) == np.count_nonzero(np.isin(jac.tocoo().row, np.r_[f, z]))
+
+
+def test_split_blocks_skips_rows_and_columns_outside_the_groups() -> None:
+    """Entries of the c rows (identities) and of ungrouped indices appear in no block."""
+    jac = sp.csr_matrix(np.arange(1.0, 17.0).reshape(4, 4))
+    group = np.array([0, 1, 2, -1], dtype=np.int64)
+    pos = np.zeros(4, dtype=np.int64)
+    ff, fz, zz, fc, zf, zc = split_blocks(
+        jac.indptr.astype(np.int64), jac.indices.astype(np.int64), jac.data, group, pos, 1, 1
+    )
+    assert (ff[2].tolist(), fz[2].tolist(), zz[2].tolist()) == ([1.0], [2.0], [6.0])
+    assert (fc[2].tolist(), zf[2].tolist(), zc[2].tolist()) == ([3.0], [5.0], [7.0])
+    assert fc[0].tolist() == [0, 1] and zf[0].tolist() == [0, 1]
+
+
+def test_upper_csc_equals_the_stable_sort_exactly() -> None:
+    rng = np.random.default_rng(5)
+    n = 80
+    dense = sp.random(n, n, density=0.1, random_state=5).toarray()
+    dense = dense + dense.T + np.eye(n)
+    coo = sp.coo_matrix(dense)
+    scale = rng.uniform(0.5, 2.0, n)
+    inv = rng.permutation(n).astype(np.int64)
+    row, col = coo.row.astype(np.int64), coo.col.astype(np.int64)
+    for a, b in zip(
+        upper_csc(row, col, coo.data, scale, inv), upper_csc_gold(row, col, coo.data, scale, inv), strict=True
+    ):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_an_unsorted_window_is_refused_with_a_clear_error() -> None:
+    """The one-pass split needs ascending groups; the solver's windows are sorted by construction."""
+    m = 20
+    jac = sp.identity(m + 3, format="csr")
+    window = np.array([7, 3, 9], dtype=np.int64)
+    with pytest.raises(ValueError, match="z indices must be ascending"):
+        SchurPreconditioner(jac, window, np.zeros(3, bool), np.zeros((3, 3)), np.zeros(0, np.int64), m, True)
