@@ -14,7 +14,7 @@ from typing import Any, TypeVar, cast
 
 import numba
 
-__all__ = ["jit", "jit_inline"]
+__all__ = ["jit", "jit_exact", "jit_inline"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -30,3 +30,12 @@ def jit(func: F) -> F:
 def jit_inline(func: F) -> F:
     """As :func:`jit`, and inlined into every jitted caller at numba-IR level (small hot helpers)."""
     return cast(F, numba.njit(cache=True, nogil=True, fastmath=_SAFE_FASTMATH, inline="always")(func))
+
+
+def jit_exact(func: F) -> F:
+    """As :func:`jit` without fastmath: every operation in IEEE order.
+
+    No fused multiply-adds and no reassociated sums, for kernels that replace NumPy or scipy code
+    bit for bit.
+    """
+    return cast(F, numba.njit(cache=True, nogil=True)(func))

@@ -436,7 +436,8 @@ class ElasticKernel:
     n_degrees : int
         Nmax, the highest degree of the sum.
     fft_shape : tuple of int
-        Padded transform size (L, L), L = next_fast_len(2n - 1, real=True).
+        Padded transform size (L, L): L = 2n - 2 for a kernel even in both offsets (every cap-cell
+        kernel: D(i', j') = D(-i', j') = D(i', -j')), else next_fast_len(2n - 1, real=True).
     """
 
     n: int
@@ -479,11 +480,20 @@ class ElasticKernel:
         n = grid.n
         n_deg = cell_kernel_degrees(grid)
         full = cap_cell_kernel(grid, combined_compliance(n_deg, geometry, material, kind))
-        size = scipy.fft.next_fast_len(2 * n - 1, real=True)
+        even = bool(np.array_equal(full, full[::-1, :]) and np.array_equal(full, full[:, ::-1]))
+        if even:
+            # the offsets +-(n - 1) share one slot of a period 2n - 2 and their kernel values are
+            # equal, so the circular convolution is still the linear one: 2n - 2 = 2^(k+1) on the
+            # 2^k + 1 grids, a power of two instead of next_fast_len(2n - 1) (135 at 65 nodes)
+            size = 2 * n - 2
+        else:  # pragma: no cover - the cap-cell kernels are even by construction
+            size = scipy.fft.next_fast_len(2 * n - 1, real=True)
         wrapped = np.zeros((size, size))
         idx = np.arange(-(n - 1), n) % size
         wrapped[np.ix_(idx, idx)] = full
         kernel_q = scipy.fft.rfft2(wrapped)
+        if even:  # the transform of a real even sequence is real: a real-by-complex product
+            kernel_q = np.ascontiguousarray(kernel_q.real)
         kernel_q.setflags(write=False)
         return cls(n, kind, full, n_deg, (size, size), kernel_q)
 

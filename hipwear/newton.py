@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ._kernels.assembly import jacobian_product
 from ._kernels.assembly import local_jacobian_csr as assemble_local_jacobian
 from .errors import ConvergenceError
 from .grid import FloatArray
@@ -148,15 +149,15 @@ class NewtonSolver:
         m = self.interior.size
         kind = it.kind
         fluid_rows = self.interior[kind == FLUID]
-        d_p, d_h = prob.operator.jacobian(it.pressure, it.film, fluid_rows)
+        (p_row, p_col, p_val), d_h = prob.operator.jacobian_parts(it.pressure, it.film, fluid_rows)
         # reduced column numbering: interior nodes (0..m-1) then X (m..m+2)
         to_red = self.idx_of
-        d_p = d_p.tocoo()
-        keep = to_red[d_p.col] >= 0
+        cols_red = to_red[p_col]
+        keep = cols_red >= 0
         fluid_pos = np.flatnonzero(kind == FLUID)
-        rows_red = fluid_pos[d_p.row[keep]]
-        cols_red = to_red[d_p.col[keep]]
-        vals = d_p.data[keep]
+        rows_red = fluid_pos[p_row[keep]]
+        cols_red = cols_red[keep]
+        vals = p_val[keep]
         # dr/dX = dr/dH * (-r_hat)
         drdx = -(d_h @ prob.rigid_shape)  # (n_fluid, 3)
         cav_pos = np.flatnonzero(kind == CAVITATED)
@@ -309,11 +310,23 @@ class NewtonSolver:
         dp_full[self.interior] = v[:m]
         dx = v[m:]
         dh = prob.deformation(dp_full.reshape(self.n, self.n)).ravel() - prob.rigid_shape @ dx
-        out = np.zeros(m + 3)
-        np.add.at(out, lin.rows_red, lin.vals * v[lin.cols_red])
-        out[lin.fluid_pos] += lin.d_h @ dh
-        out[lin.cav_pos] = v[lin.cav_pos]
-        out[lin.floor_pos] = dh[self.interior[lin.floor_pos]]
+        out = np.empty(m + 3)
+        d_h = lin.d_h
+        jacobian_product(
+            v,
+            dh,
+            lin.rows_red,
+            lin.cols_red,
+            lin.vals,
+            d_h.indptr,
+            d_h.indices,
+            d_h.data,
+            lin.fluid_pos,
+            lin.cav_pos,
+            lin.floor_pos,
+            self.interior[lin.floor_pos],
+            out,
+        )
         out[m:] = lin.load_rows @ v[:m]
         return out
 

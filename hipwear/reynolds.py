@@ -152,6 +152,18 @@ class ReynoldsOperator:
 
         Both have shape (len(rows), n*n); columns are flat node indices.
         """
+        (_, p_col, p_val), d_h = self.jacobian_parts(pressure, film, rows)
+        p_ptr = np.arange(0, p_val.size + 1, 5, dtype=np.int64)
+        return sp.csr_matrix((p_val, p_col, p_ptr), shape=d_h.shape), d_h
+
+    def jacobian_parts(
+        self, pressure: FloatArray, film: FloatArray, rows: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray, FloatArray], sp.csr_matrix]:
+        """Return :meth:`jacobian` with dr/dP as triplets (row position, flat column, value).
+
+        Five entries per row, rows in the order of ``rows``: the coordinate form of the CSR
+        dr/dP, without building it (the Newton linearisation maps the columns itself).
+        """
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         n0, n1 = film.shape
         i, j = np.divmod(rows, n1)
@@ -175,12 +187,10 @@ class ReynoldsOperator:
         # any CSR product; no COO conversion)
         n2 = film.size
         n_h = int(np.count_nonzero(hr >= 0))
-        p_ptr = np.arange(0, 5 * rows.size + 1, 5, dtype=np.int64)
         h_ptr = np.zeros(rows.size + 1, dtype=np.int64)
         np.cumsum(np.bincount(hr[:n_h], minlength=rows.size), out=h_ptr[1:])
-        d_p = sp.csr_matrix((pv, pc, p_ptr), shape=(rows.size, n2))
         d_h = sp.csr_matrix((hv[:n_h], hc[:n_h], h_ptr), shape=(rows.size, n2))
-        return d_p, d_h
+        return (pr, pc, pv), d_h
 
     def jacobian_diagonal(
         self, pressure: FloatArray, film: FloatArray, rows: np.ndarray, self_compliance: float

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._kernels.wear import sample_cup_field, sample_head_field
+from ._kernels.wear import sample_cup_field, sample_cup_support, sample_head_field
 from .errors import InvalidParameterError
 from .grid import CupGrid, FloatArray, set_frozen, unit_vectors
 from .reynolds import surface_velocity
@@ -268,10 +268,34 @@ def cup_field_on_head(
     f = np.ascontiguousarray(field_cup, dtype=float)
     _check_shape("cup field", f, cup_grid.shape)
     result = np.empty(head_grid.shape) if out is None else _checked_out(out, head_grid.shape)
-    sample_cup_field(
-        f, cup_grid.inclination, cup_grid.dtheta, cup_grid.dphi, _rotation(q), head_grid.r_hat, 0.0, result
-    )
+    args = (f, cup_grid.inclination, cup_grid.dtheta, cup_grid.dphi, _rotation(q), head_grid.r_hat)
+    support = _support_cone(f, cup_grid)
+    if support is None:
+        sample_cup_field(*args, 0.0, result)
+    else:  # a wear rate is 0 outside the contact: most head nodes need no angles (same values)
+        sample_cup_support(*args, *support, result)
     return result
+
+
+def _support_cone(f: FloatArray, cup_grid: CupGrid) -> tuple[FloatArray, float] | None:
+    """Return (axis, cos_limit) of :func:`hipwear._kernels.wear.sample_cup_support` for ``f``.
+
+    The axis is the mean direction of the nodes where ``f`` is not 0, alpha the largest angle
+    from it to one of them; the limit adds one cell diagonal (the farthest a bilinear corner lies
+    from the sampled direction) and 1e-6 rad.  None where that cone covers the hemisphere.
+    """
+    nonzero = np.flatnonzero(f)
+    if nonzero.size == 0:
+        return np.array([0.0, 0.0, 1.0]), 2.0  # every sample is 0
+    dirs = cup_grid.r_hat.reshape(3, -1)[:, nonzero]
+    axis = dirs.sum(axis=1)
+    norm = float(np.linalg.norm(axis))
+    if norm == 0.0:
+        return None
+    axis /= norm
+    alpha = math.acos(min(1.0, float(np.min(axis @ dirs))))
+    alpha += math.hypot(cup_grid.dtheta, cup_grid.dphi) + 1e-6
+    return None if alpha >= math.pi else (axis, math.cos(alpha))
 
 
 def head_depth_on_cup(

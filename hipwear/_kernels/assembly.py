@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_exact
 
 
 @jit
@@ -89,3 +89,32 @@ def local_jacobian_csr(
             indices[k + c] = c
             data[k + c] = lr[d, c]
     return indptr, indices, data
+
+
+@jit_exact
+def jacobian_product(
+    v, dh, rows, cols, vals, dh_ptr, dh_idx, dh_val, fluid_pos, cav_pos, floor_pos, floor_node, out
+):
+    """Write the node rows of J v (unscaled) into ``out[:m]`` (``NewtonSolver._apply_jacobian``).
+
+    ``v`` the reduced vector (interior nodes, then X); ``dh`` (n*n,) the film change of v, the
+    FFT deformation of its pressure part less r_hat . dX; ``rows, cols, vals`` the local dr/dP
+    triplets in reduced numbering, accumulated in their order (as ``np.add.at``); ``dh_ptr,
+    dh_idx, dh_val`` dr/dH of the fluid rows (compressed rows over grid nodes, summed per row as
+    scipy's CSR product does, then added); cavitated rows copy v, floor rows the film change at
+    their grid node ``floor_node``.  Without fastmath: the same bits as the NumPy expression.
+    """
+    m = out.size - 3
+    for q in range(m):
+        out[q] = 0.0
+    for e in range(rows.size):
+        out[rows[e]] += vals[e] * v[cols[e]]
+    for a in range(fluid_pos.size):
+        s = 0.0
+        for p in range(dh_ptr[a], dh_ptr[a + 1]):
+            s += dh_val[p] * dh[dh_idx[p]]
+        out[fluid_pos[a]] += s
+    for a in range(cav_pos.size):
+        out[cav_pos[a]] = v[cav_pos[a]]
+    for a in range(floor_pos.size):
+        out[floor_pos[a]] = dh[floor_node[a]]

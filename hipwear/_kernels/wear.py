@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from .._jit import jit, jit_inline
 
 # Directions within this angle (rad) of the rim meridians count as on the rim: rounding in q r
 # must not drop a rim node (a rotation by the identity maps a head node exactly onto it).
@@ -25,16 +25,48 @@ _EDGE = 1e-9
 _TWO_PI = 2.0 * math.pi
 
 
-@jit
-def _rotated_angles(q, r, a, b):
-    """Return (th, ph) of d = q r[:, a, b]; ph = atan2(d_y, d_x) in (-pi, pi]."""
+@jit_inline
+def _rotated(q, r, a, b):
+    """Return d = q r[:, a, b] as (x, y, z)."""
     rx = r[0, a, b]
     ry = r[1, a, b]
     rz = r[2, a, b]
     x = q[0, 0] * rx + q[0, 1] * ry + q[0, 2] * rz
     y = q[1, 0] * rx + q[1, 1] * ry + q[1, 2] * rz
     z = q[2, 0] * rx + q[2, 1] * ry + q[2, 2] * rz
+    return x, y, z
+
+
+@jit
+def _rotated_angles(q, r, a, b):
+    """Return (th, ph) of d = q r[:, a, b]; ph = atan2(d_y, d_x) in (-pi, pi]."""
+    x, y, z = _rotated(q, r, a, b)
     return math.atan2(math.hypot(x, y), z), math.atan2(y, x)
+
+
+@jit_inline
+def _cup_sample(f, phi0, dtheta, dphi, span, th, ph, outside):
+    """Return f at the spherical angles (th, ph), or ``outside`` beyond the rim (bilinear)."""
+    n_t = f.shape[0]
+    n_p = f.shape[1]
+    ph = ph - phi0
+    ph = ph - _TWO_PI * math.floor(ph / _TWO_PI)
+    if ph > span:
+        if ph >= _TWO_PI - _EDGE:
+            ph = 0.0
+        elif ph <= span + _EDGE:
+            ph = span
+        else:
+            return outside
+    fi = th / dtheta
+    i = min(int(fi), n_t - 2)
+    t = fi - i
+    fj = ph / dphi
+    j = min(int(fj), n_p - 2)
+    s = fj - j
+    return (1.0 - t) * ((1.0 - s) * f[i, j] + s * f[i, j + 1]) + t * (
+        (1.0 - s) * f[i + 1, j] + s * f[i + 1, j + 1]
+    )
 
 
 @jit
@@ -58,31 +90,32 @@ def sample_cup_field(f, phi0, dtheta, dphi, q, r, outside, out):
     out : float64 (a, b)
         Result, overwritten.
     """
-    n_t = f.shape[0]
-    n_p = f.shape[1]
-    span = dphi * (n_p - 1)
+    span = dphi * (f.shape[1] - 1)
     for a in range(out.shape[0]):
         for b in range(out.shape[1]):
             th, ph = _rotated_angles(q, r, a, b)
-            ph = ph - phi0
-            ph = ph - _TWO_PI * math.floor(ph / _TWO_PI)
-            if ph > span:
-                if ph >= _TWO_PI - _EDGE:
-                    ph = 0.0
-                elif ph <= span + _EDGE:
-                    ph = span
-                else:
-                    out[a, b] = outside
-                    continue
-            fi = th / dtheta
-            i = min(int(fi), n_t - 2)
-            t = fi - i
-            fj = ph / dphi
-            j = min(int(fj), n_p - 2)
-            s = fj - j
-            out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j] + s * f[i, j + 1]) + t * (
-                (1.0 - s) * f[i + 1, j] + s * f[i + 1, j + 1]
-            )
+            out[a, b] = _cup_sample(f, phi0, dtheta, dphi, span, th, ph, outside)
+
+
+@jit
+def sample_cup_support(f, phi0, dtheta, dphi, q, r, axis, cos_limit, out):
+    """Write :func:`sample_cup_field` with ``outside = 0`` for a field that is 0 far from ``axis``.
+
+    ``f`` must be 0 at every cup node whose direction makes an angle above ``alpha`` with the
+    unit vector ``axis``, and ``cos_limit = cos(alpha + cell diagonal)``: a direction ``d = q r``
+    with ``d . axis < cos_limit`` then has four zero corners, and 0 is written without its
+    angles (the same value as the bilinear sum, which is exactly 0 there).
+    """
+    span = dphi * (f.shape[1] - 1)
+    for a in range(out.shape[0]):
+        for b in range(out.shape[1]):
+            x, y, z = _rotated(q, r, a, b)
+            if x * axis[0] + y * axis[1] + z * axis[2] < cos_limit:
+                out[a, b] = 0.0
+                continue
+            th = math.atan2(math.hypot(x, y), z)
+            ph = math.atan2(y, x)
+            out[a, b] = _cup_sample(f, phi0, dtheta, dphi, span, th, ph, 0.0)
 
 
 @jit

@@ -262,6 +262,30 @@ def test_the_local_jacobian_is_assembled_as_scipy_assembles_its_triplets() -> No
     _assert_same_csr(lin.local_jacobian(), reference)
 
 
+def test_the_jacobian_product_kernel_gives_the_numpy_products_bits() -> None:
+    """J v by the fused kernel (session 19) equals, to the bit, the NumPy expression it replaced:
+    the local triplets by np.add.at, the fluid rows' dr/dH by scipy's CSR product, cavitated rows
+    copying v, floor rows the film change, the load rows (33 nodes, all three kinds present)."""
+    prob, solver, it = _prolonged(33)
+    lin = solver.linearise(it)
+    assert lin.fluid_pos.size and lin.cav_pos.size and lin.floor_pos.size
+    interior = prob.interior
+    m = interior.size
+    n = prob.grid.n
+    for seed in range(3):
+        v = np.random.default_rng(seed).normal(size=m + 3)
+        dp_full = np.zeros(n * n)
+        dp_full[interior] = v[:m]
+        dh = prob.deformation(dp_full.reshape(n, n)).ravel() - prob.rigid_shape @ v[m:]
+        gold = np.zeros(m + 3)
+        np.add.at(gold, lin.rows_red, lin.vals * v[lin.cols_red])
+        gold[lin.fluid_pos] += lin.d_h @ dh
+        gold[lin.cav_pos] = v[lin.cav_pos]
+        gold[lin.floor_pos] = dh[interior[lin.floor_pos]]
+        gold[m:] = lin.load_rows @ v[:m]
+        np.testing.assert_array_equal(solver._apply_jacobian(lin, v), gold)
+
+
 def test_row_updates_give_the_rows_of_a_fresh_build_where_nodes_changed_kind(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

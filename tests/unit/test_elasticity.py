@@ -261,7 +261,7 @@ def test_fft_deformation_equals_direct_sum(kind: str) -> None:
     n = 17
     grid = CupGrid(n, 0.3, H36.geometry.head_radius_m)
     k = ElasticKernel.build(grid, H36.geometry, MAT, kind)
-    assert k.fft_shape == (36, 36)
+    assert k.fft_shape == (32, 32)  # 2n - 2: the kernel is even (see ElasticKernel.fft_shape)
     p = np.random.default_rng(7).uniform(0, 1e7, (n, n))
     direct = np.zeros((n, n))
     for i in range(n):

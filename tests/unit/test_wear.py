@@ -398,3 +398,31 @@ def test_transfers_refuse_buffers_the_kernels_cannot_write() -> None:
         head_depth_on_cup(np.zeros(head.shape), np.eye(2), cup, head)
     with pytest.raises(InvalidParameterError, match="finite"):
         wear_rate(np.array([np.nan]), 30e-9, 0.01, WearLaw())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_support_cone_sampler_equals_the_full_sampler_for_a_contact_sized_field(seed: int) -> None:
+    """A cup field that is 0 outside a contact-sized patch (a wear rate) sampled on the head by
+    the cone-limited kernel (session 19: no angles for head nodes far from the patch) gives the
+    full kernel's values to the bit; an all-zero field gives zeros; a field over the whole cup
+    (a cone wider than the hemisphere: nothing skipped) the full kernel's values too."""
+    import hipwear.wear as wear_module
+
+    cup, head = _grids(65)
+    rng = np.random.default_rng(seed)
+    f = np.zeros(cup.shape)
+    i0, j0 = rng.integers(15, 50, 2)
+    f[i0 - 8 : i0 + 9, j0 - 8 : j0 + 9] = rng.random((17, 17))
+    q = rotation_matrix(rng.uniform(-0.6, 0.6, 3))
+    full = np.empty(head.shape)
+    sample_cup_field(f, cup.inclination, cup.dtheta, cup.dphi, q, head.r_hat, 0.0, full)
+    assert np.count_nonzero(full) > 50
+    support = wear_module._support_cone(f, cup)
+    assert support is not None and support[1] > 0.5  # a cone of less than 60 degrees
+    np.testing.assert_array_equal(cup_field_on_head(f, q, cup, head), full)
+    assert not np.any(cup_field_on_head(np.zeros(cup.shape), q, cup, head))
+    whole = rng.random(cup.shape)
+    wide = wear_module._support_cone(whole, cup)
+    assert wide is not None and wide[1] < 0.0
+    sample_cup_field(whole, cup.inclination, cup.dtheta, cup.dphi, q, head.r_hat, 0.0, full)
+    np.testing.assert_array_equal(cup_field_on_head(whole, q, cup, head), full)
