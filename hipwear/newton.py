@@ -351,7 +351,7 @@ class NewtonSolver:
                     hamrock_dowson_central(prob) / prob.clearance, 2.0 * prob.h0 if prob.floor else 0.0
                 )
                 pressure, ecc, deformation = hertz_start_deformed(prob, h_target)
-                film = prob.rigid_film(ecc) + deformation + prob.extra_film  # prob.film's sum, 1 FFT saved
+                film = prob.film(pressure, ecc, deformation)
                 sigma = row_scaling(prob, pressure, film)
                 self._reference = self.evaluate(pressure, ecc, sigma, film=film).merit
             finally:

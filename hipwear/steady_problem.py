@@ -234,9 +234,16 @@ class SteadyProblem:
         """Return the rigid gap 1 - X.r_hat of the eccentric spheres (dimensionless), model.md section 2."""
         return 1.0 - np.tensordot(ecc, self.grid.r_hat, axes=1)
 
-    def film(self, pressure: FloatArray, ecc: FloatArray) -> FloatArray:
-        """Return H = 1 - X.r_hat + Dl (+ wear/extra film), model.md section 2."""
-        return self.rigid_film(ecc) + self.deformation(pressure) + self.extra_film
+    def film(
+        self, pressure: FloatArray, ecc: FloatArray, deformation: FloatArray | None = None
+    ) -> FloatArray:
+        """Return H = 1 - X.r_hat + Dl (+ wear/extra film), model.md section 2.
+
+        ``deformation``: Dl of ``pressure`` when the caller has it already (saves one FFT).
+        """
+        if deformation is None:
+            deformation = self.deformation(pressure)
+        return self.rigid_film(ecc) + deformation + self.extra_film
 
     def load_of(self, pressure: FloatArray) -> FloatArray:
         """Return the dimensionless fluid force W_p = sum P w r_hat (model.md Eq. L1)."""
@@ -254,8 +261,7 @@ def hertz_start_deformed(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Return :func:`hertz_start`'s (pressure, eccentricity) and the pressure's deformation Dl.
 
-    ``prob.rigid_film(ecc) + Dl + prob.extra_film`` is then ``prob.film(pressure, ecc)`` to the
-    bit, without a second FFT.
+    ``prob.film(pressure, ecc, Dl)`` is then ``prob.film(pressure, ecc)`` without a second FFT.
     """
     u_f = prob.load / float(np.linalg.norm(prob.load))
     gamma_a = min(_hertz(prob)["half_angle_rad"], 1.2)
