@@ -282,7 +282,8 @@ def _support_cone(f: FloatArray, cup_grid: CupGrid) -> tuple[FloatArray, float] 
 
     The axis is the mean direction of the nodes where ``f`` is not 0, alpha the largest angle
     from it to one of them; the limit adds one cell diagonal (the farthest a bilinear corner lies
-    from the sampled direction) and 1e-6 rad.  None where that cone covers the hemisphere.
+    from the sampled direction) and 1e-6 rad.  None where the nonzero nodes have no mean
+    direction or the cone would cover the whole sphere (nothing could be skipped).
     """
     nonzero = np.flatnonzero(f)
     if nonzero.size == 0:

@@ -37,11 +37,17 @@ def _rotated(q, r, a, b):
     return x, y, z
 
 
+@jit_inline
+def _angles(x, y, z):
+    """Return (th, ph) of the direction (x, y, z); ph = atan2(y, x) in (-pi, pi]."""
+    return math.atan2(math.hypot(x, y), z), math.atan2(y, x)
+
+
 @jit
 def _rotated_angles(q, r, a, b):
-    """Return (th, ph) of d = q r[:, a, b]; ph = atan2(d_y, d_x) in (-pi, pi]."""
+    """Return (th, ph) of d = q r[:, a, b] (:func:`_angles`)."""
     x, y, z = _rotated(q, r, a, b)
-    return math.atan2(math.hypot(x, y), z), math.atan2(y, x)
+    return _angles(x, y, z)
 
 
 @jit_inline
@@ -113,8 +119,7 @@ def sample_cup_support(f, phi0, dtheta, dphi, q, r, axis, cos_limit, out):
             if x * axis[0] + y * axis[1] + z * axis[2] < cos_limit:
                 out[a, b] = 0.0
                 continue
-            th = math.atan2(math.hypot(x, y), z)
-            ph = math.atan2(y, x)
+            th, ph = _angles(x, y, z)
             out[a, b] = _cup_sample(f, phi0, dtheta, dphi, span, th, ph, 0.0)
 
 
