@@ -44,16 +44,27 @@ class GmresResult:
         each).
     residual : float
         The last residual estimate relative to ||b||.
+    image : ndarray or None
+        L x for the linear map L of ``gmres``'s ``image`` argument (None without it, or when
+        b = 0).
     """
 
     x: FloatArray
     converged: bool
     iterations: int
     residual: float
+    image: FloatArray | None = None
 
 
 def gmres(
-    matvec: Operator, psolve: Operator, b: FloatArray, *, rtol: float, restart: int, maxiter: int
+    matvec: Operator,
+    psolve: Operator,
+    b: FloatArray,
+    *,
+    rtol: float,
+    restart: int,
+    maxiter: int,
+    image: Callable[[], FloatArray] | None = None,
 ) -> GmresResult:
     """Solve A x = b by restarted right-preconditioned (flexible) GMRES from x0 = 0.
 
@@ -72,6 +83,12 @@ def gmres(
         Arnoldi steps per cycle (>= 1).
     maxiter : int
         Cycles at most (>= 1).
+    image : callable, optional
+        () -> L v for the v of the latest ``matvec`` call, L a linear map that ``matvec``
+        computes on the way (the Newton solver: the film change of a direction, whose
+        deformation the operator applies).  x is a combination of the preconditioned vectors
+        that ``matvec`` was applied to, so L x is the same combination of their images, without
+        applying L to x (the result's ``image``; equal to L x up to rounding).
 
     Returns
     -------
@@ -87,6 +104,8 @@ def gmres(
     bnorm = float(np.linalg.norm(b))
     if bnorm == 0.0:
         return GmresResult(x, True, 0, 0.0)
+    images: FloatArray | None = None  # L of each preconditioned vector, and L x
+    image_x: FloatArray | None = None
     target = rtol * bnorm
     r = b.copy()
     beta = bnorm
@@ -98,7 +117,7 @@ def gmres(
             r = b - matvec(x)
             beta = float(np.linalg.norm(r))
             if beta <= target:
-                return GmresResult(x, True, total, beta / bnorm)
+                return GmresResult(x, True, total, beta / bnorm, image_x)
         hess = np.zeros((restart + 1, restart))
         cs = np.zeros(restart)
         sn = np.zeros(restart)
@@ -109,6 +128,12 @@ def gmres(
         for j in range(restart):
             precond[j] = psolve(basis[j])
             w = matvec(precond[j])
+            if image is not None:
+                lv = image()
+                if images is None:
+                    images = np.empty((restart, lv.size))
+                    image_x = np.zeros(lv.size)
+                images[j] = lv
             for i in range(j + 1):
                 hess[i, j] = float(np.dot(w, basis[i]))
                 w -= hess[i, j] * basis[i]
@@ -136,8 +161,10 @@ def gmres(
         for i in range(used - 1, -1, -1):  # back substitution on the rotated Hessenberg matrix
             y[i] = (g[i] - float(np.dot(hess[i, i + 1 : used], y[i + 1 :]))) / hess[i, i]
         x += precond[:used].T @ y
+        if images is not None and image_x is not None:
+            image_x += images[:used].T @ y
         estimate = abs(g[used])
         if estimate <= target:
-            return GmresResult(x, True, total, estimate / bnorm)
+            return GmresResult(x, True, total, estimate / bnorm, image_x)
     residual = float(np.linalg.norm(b - matvec(x))) / bnorm
-    return GmresResult(x, residual <= rtol, total, residual)
+    return GmresResult(x, residual <= rtol, total, residual, image_x)

@@ -23,6 +23,8 @@ import scipy.sparse as sp
 
 from ._kernels.assembly import jacobian_product
 from ._kernels.assembly import local_jacobian_csr as assemble_local_jacobian
+from ._kernels.elastic import add_point_deformations
+from ._sparse import csr
 from .errors import ConvergenceError
 from .grid import FloatArray
 from .krylov import gmres
@@ -38,12 +40,23 @@ from .steady_problem import (
     row_scaling,
 )
 
-__all__ = ["Iterate", "NewtonSolver", "contact_window", "damped_newton", "dilate", "gmres_forcing"]
+__all__ = [
+    "Iterate",
+    "NewtonSolver",
+    "contact_window",
+    "damped_newton",
+    "dilate",
+    "gmres_forcing",
+    "trial_film",
+]
 
 log = logging.getLogger(__name__)
 
 _DENSE_WINDOW_MAX = 3000  # larger windows use the semi-system preconditioner (no dense block)
 _MAX_FILM_CHANGE = 0.5  # largest relative film change of one Newton step
+# a line-search trial's film by direct sums up to this many projected nodes (else an FFT): one
+# node costs n^2 multiply-adds, a deformation FFT about the work of 40 nodes at 65-129 nodes
+_DIRECT_CLIP_MAX = 32
 
 _GMRES_RTOL = 1e-3  # relative tolerance of a Newton direction's GMRES (see gmres_forcing) ...
 _GMRES_RTOL_MAX = 0.1  # ... and its loosest value near the solution
@@ -101,6 +114,8 @@ class NewtonSolver:
             self._cache = KeptPreconditioner(stored)
         self.gmres_iterations = 0
         self.rebuilds = 0
+        # the film change dH of the last Newton direction (n, n), from GMRES (None: not known)
+        self.film_change: FloatArray | None = None
         self.history: list[float] = []
         self._reference: float | None = None
 
@@ -187,7 +202,7 @@ class NewtonSolver:
                 np.ascontiguousarray(prob.rigid_shape[interior[floor_pos]]),
                 np.ascontiguousarray(lr),
             )
-            assembled.append(sp.csr_matrix((data, indices, indptr), shape=(m + 3, m + 3)))
+            assembled.append(csr(data, indices, indptr, (m + 3, m + 3)))
             return assembled[0]
 
         return Linearisation(local_jacobian, d_h, fluid_pos, cav_pos, floor_pos, rows_red, cols_red, vals, lr)
@@ -220,21 +235,33 @@ class NewtonSolver:
         scale[floor_pos] /= prob.d00
         rhs = -scale * np.concatenate([self.row_residual(it), it.load_err])
 
+        last_change: list[FloatArray] = []  # the film change of the latest matvec's vector
+
         def matvec(v: FloatArray) -> FloatArray:
             self.work += 1
-            return scale * self._apply_jacobian(lin, v)
+            return scale * self._apply_jacobian(lin, v, last_change)
 
         def apply_precond(b: FloatArray) -> FloatArray:
             return precond.solve(b / scale)
 
         def run_gmres(restart: int, maxiter: int) -> tuple[FloatArray, int]:
-            out = gmres(matvec, apply_precond, rhs, rtol=rtol, restart=restart, maxiter=maxiter)
+            out = gmres(
+                matvec,
+                apply_precond,
+                rhs,
+                rtol=rtol,
+                restart=restart,
+                maxiter=maxiter,
+                image=lambda: last_change[0],
+            )
             count[0] += out.iterations
             if not np.all(np.isfinite(out.x)):
                 raise ConvergenceError("GMRES failed: non-finite Newton direction")
+            film_change[0] = out.image
             return out.x, 0 if out.converged else 1
 
         count = [0]
+        film_change: list[FloatArray | None] = [None]
         if kept:
             # a kept (stale) preconditioner gets a short budget; past it, a fresh one is cheaper
             # than the long GMRES a stale one can need (measured at 257 nodes: 133-160 iterations)
@@ -258,6 +285,8 @@ class NewtonSolver:
                 self._memory.discard(self._key)
         dp = np.zeros(n2)
         dp[self.interior] = sol[:m]
+        change = film_change[0]
+        self.film_change = None if change is None else change.reshape(self.n, self.n)
         return dp.reshape(self.n, self.n), sol[m:]
 
     def _preconditioner(self, lin: Linearisation, it: Iterate, window: np.ndarray) -> Preconditioner:
@@ -302,14 +331,22 @@ class NewtonSolver:
             self._memory.store_preconditioner(self._key, precond)
         return precond
 
-    def _apply_jacobian(self, lin: Linearisation, v: FloatArray) -> FloatArray:
-        """Return J v (unscaled rows) for the Jacobian ``lin``: the triplets plus d_h times the FFT."""
+    def _apply_jacobian(
+        self, lin: Linearisation, v: FloatArray, film_change: list[FloatArray] | None = None
+    ) -> FloatArray:
+        """Return J v (unscaled rows) for the Jacobian ``lin``: the triplets plus d_h times the FFT.
+
+        ``film_change``, when given, receives (as its only item) the film change dH of v, the
+        full grid flattened: the deformation of its dP minus r_hat . dX.
+        """
         prob = self.prob
         m = self.interior.size
         dp_full = np.zeros(self.n * self.n)
         dp_full[self.interior] = v[:m]
         dx = v[m:]
         dh = prob.deformation(dp_full.reshape(self.n, self.n)).ravel() - prob.rigid_shape @ dx
+        if film_change is not None:
+            film_change[:] = [dh]
         out = np.empty(m + 3)
         d_h = lin.d_h
         jacobian_product(
@@ -426,23 +463,33 @@ def damped_newton(
     merit0 = it.merit
     solver.history = [1.0]
     window = contact_window(prob, it, interior_mask)
+    in_window = np.zeros(n * n, dtype=bool)
+    in_window[window] = True
     for k in range(1, max_iter + 1):
-        # the window only grows (a moving window would force preconditioner rebuilds)
-        core = contact_window(prob, it, interior_mask)
-        if not np.all(np.isin(core, window)):
-            window = np.union1d(window, core)
+        # the window only grows (a moving window would force preconditioner rebuilds); at k = 1
+        # the iterate is the one the window was taken from
+        if k > 1:
+            core = contact_window(prob, it, interior_mask)
+            if not np.all(in_window[core]):
+                window = np.union1d(window, core)
+                in_window[window] = True
         rtol = gmres_forcing(it.merit, tol * solver.reference_merit())
         dp, dx = solver.newton_direction(it, window, rtol=rtol, sigma=sigma)
+        dfilm = solver.film_change  # the film change of (dp, dx), from GMRES's vectors
+        if dfilm is None:
+            dfilm = prob.deformation(dp) - (prob.rigid_shape @ dx).reshape(n, n)
         # trust region: the linearised film change may not exceed half the film anywhere, so a
         # step cannot jump past the floor onto the fully floored branch (a spurious solution)
-        dh = prob.deformation(dp)[1:-1, 1:-1] - np.tensordot(dx, prob.grid.r_hat[:, 1:-1, 1:-1], axes=1)
+        dh = dfilm[1:-1, 1:-1]
         rel = float(np.max(np.abs(dh) / np.maximum(it.film[1:-1, 1:-1], prob.h0 if prob.floor else 1e-12)))
         alpha = min(1.0, _MAX_FILM_CHANGE / rel) if rel > 0 else 1.0
         best = None
         for _ in range(12):
-            p_new = np.maximum(it.pressure + alpha * dp, 0.0)
+            raw = it.pressure + alpha * dp
+            p_new = np.maximum(raw, 0.0)
             x_new = it.ecc + alpha * dx
-            trial = solver.evaluate(p_new, x_new, sigma)
+            film_new = trial_film(prob, it.film, alpha, dfilm, raw, p_new, x_new)
+            trial = solver.evaluate(p_new, x_new, sigma, film=film_new)
             film_ok = prob.floor or float(trial.film[1:-1, 1:-1].min()) > 0.0
             if film_ok and trial.merit < (1.0 - 1e-4 * alpha) * it.merit:
                 best = trial
@@ -466,6 +513,34 @@ def damped_newton(
         if it.merit <= tol * solver.reference_merit() and float(np.linalg.norm(it.load_err)) <= load_tol:
             return it, True, merit0, k
     return it, False, merit0, max_iter
+
+
+def trial_film(
+    prob: SteadyProblem,
+    film: FloatArray,
+    alpha: float,
+    change: FloatArray,
+    raw: FloatArray,
+    pressure: FloatArray,
+    ecc: FloatArray,
+) -> FloatArray:
+    """Return H(P', X') of a line-search trial P' = max(P + alpha dP, 0), X' = X + alpha dX, from H(P, X).
+
+    H is linear in (P, X) (model.md section 2), so H' = H + alpha dH + D (P' - P - alpha dP),
+    ``change`` the film change dH of the direction and ``raw`` P + alpha dP: the projection's
+    correction P' - raw is zero but at the few nodes where raw < 0 (90 % of the trials at most
+    13 nodes, Head 28, 65 nodes, a wear update), and their deformation is summed directly
+    (:func:`hipwear._kernels.elastic.add_point_deformations`) instead of one FFT of the whole
+    field.  Above ``_DIRECT_CLIP_MAX`` such nodes, the film is recomputed by FFT.  Equal to
+    ``prob.film(pressure, ecc)`` up to rounding.
+    """
+    clipped = np.flatnonzero(raw.ravel() < 0.0)
+    if clipped.size > _DIRECT_CLIP_MAX:
+        return prob.film(pressure, ecc)
+    out = film + alpha * change
+    if clipped.size:
+        add_point_deformations(prob.influence, prob.grid.n, clipped, -raw.ravel()[clipped], out)
+    return out
 
 
 def gmres_forcing(merit: float, target: float) -> float:

@@ -9,18 +9,44 @@ Arrays are (n_theta, n_phi); flat node index ``i * n_phi + j``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import scipy.sparse as sp
 
 from ._kernels import reynolds as kern
 from ._parallel import run_pair
+from ._sparse import csr
 from .grid import CupGrid, FloatArray
 
 # the row scaling's diagonal in two halves on the two cores from this many rows (257 nodes on)
 _SPLIT_ROWS_FROM = 40000
 
 __all__ = ["ReynoldsOperator", "surface_velocity"]
+
+
+@lru_cache(maxsize=8)
+def _interior_mask(n0: int, n1: int) -> np.ndarray:
+    """Return the flat mask of the interior nodes of an n0 x n1 grid (read-only)."""
+    mask = np.zeros((n0, n1), dtype=bool)
+    mask[1:-1, 1:-1] = True
+    flat = mask.ravel()
+    flat.setflags(write=False)
+    return flat
+
+
+def _check_interior_rows(rows: np.ndarray, shape: tuple[int, ...]) -> None:
+    """Raise ValueError unless every flat index in ``rows`` is an interior node of ``shape``.
+
+    The Jacobian kernels read each row's four neighbours without bounds checks.  A mask lookup
+    (about 15 us for the 3969 interior nodes at 65) instead of the row and column of every index
+    by ``np.divmod`` (about 150 us; a row scaling is computed 600-700 times per wear update).
+    """
+    if not rows.size:
+        return
+    n0, n1 = shape
+    if rows.min() < 0 or rows.max() >= n0 * n1 or not np.all(_interior_mask(n0, n1)[rows]):
+        raise ValueError("jacobian rows must be interior nodes (the kernel reads their neighbours)")
 
 
 def surface_velocity(theta: FloatArray, phi: FloatArray, omega: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -165,10 +191,7 @@ class ReynoldsOperator:
         dr/dP, without building it (the Newton linearisation maps the columns itself).
         """
         rows = np.ascontiguousarray(rows, dtype=np.int64)
-        n0, n1 = film.shape
-        i, j = np.divmod(rows, n1)
-        if rows.size and (i.min() < 1 or i.max() > n0 - 2 or j.min() < 1 or j.max() > n1 - 2):
-            raise ValueError("jacobian rows must be interior nodes (the kernel reads their neighbours)")
+        _check_interior_rows(rows, film.shape)
         pr, pc, pv, hr, hc, hv = kern.empty_triplets(rows.size)
         kern.jacobian_triplets(
             pressure,
@@ -189,7 +212,7 @@ class ReynoldsOperator:
         n_h = int(np.count_nonzero(hr >= 0))
         h_ptr = np.zeros(rows.size + 1, dtype=np.int64)
         np.cumsum(np.bincount(hr[:n_h], minlength=rows.size), out=h_ptr[1:])
-        d_h = sp.csr_matrix((hv[:n_h], hc[:n_h], h_ptr), shape=(rows.size, n2))
+        d_h = csr(hv[:n_h], hc[:n_h], h_ptr, (rows.size, n2))
         return (pr, pc, pv), d_h
 
     def jacobian_diagonal(
@@ -202,10 +225,7 @@ class ReynoldsOperator:
         either matrix: the row scaling of the semismooth system (:mod:`hipwear.ehl`).
         """
         rows = np.ascontiguousarray(rows, dtype=np.int64)
-        n0, n1 = film.shape
-        i, j = np.divmod(rows, n1)
-        if rows.size and (i.min() < 1 or i.max() > n0 - 2 or j.min() < 1 or j.max() > n1 - 2):
-            raise ValueError("jacobian rows must be interior nodes (the kernel reads their neighbours)")
+        _check_interior_rows(rows, film.shape)
         out = np.empty(rows.size)
         args = (pressure, film, *self._coefficients())
         d00 = float(self_compliance)

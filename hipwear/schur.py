@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from ._kernels.blocks import split_blocks
+from ._sparse import csr
 from .cholesky import ScaledSymmetricSolver
 from .grid import FloatArray
 
@@ -212,7 +213,7 @@ def _split_blocks(
 def _csr(block: _Block, shape: tuple[int, int]) -> sp.csr_matrix:
     """Return an (indptr, indices, values) block as a CSR matrix."""
     indptr, indices, values = block
-    return sp.csr_matrix((values, indices, indptr), shape=shape)
+    return csr(values, indices, indptr, shape)
 
 
 def _dense_columns(block: _Block, n_rows: int, cols: np.ndarray) -> FloatArray:

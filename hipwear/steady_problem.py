@@ -16,6 +16,7 @@ solution in SI units.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -35,6 +36,7 @@ __all__ = [
     "CAVITATED",
     "FLOOR",
     "FLUID",
+    "HERTZ_CACHE_GRID_LIMIT",
     "SteadyProblem",
     "SteadyResult",
     "hamrock_dowson_central",
@@ -45,6 +47,11 @@ __all__ = [
 ]
 
 FLUID, CAVITATED, FLOOR = 0, 1, 2
+
+# hertz_start_deformed keeps its pressure and deformation per load on grids up to this (0.27 MB
+# per load at 129 nodes, 2 arrays; a gait cycle has 100 loads) ...
+HERTZ_CACHE_GRID_LIMIT = 129
+_HERTZ_CACHE_SIZE = 256  # ... and for at most this many loads (the least recently used dropped)
 
 
 @dataclass(frozen=True)
@@ -200,6 +207,8 @@ class SteadyProblem:
         self.reynolds_rhs: FloatArray | None = None
         self.memory: SolveMemory | None = None
         self.memory_key: Any = None
+        # Hertzian start pressure and its deformation per load vector (hertz_start_deformed)
+        self.hertz_cache: OrderedDict[bytes, tuple[FloatArray, FloatArray]] = OrderedDict()
 
     def set_operating_point(
         self, load: FloatArray, omega: FloatArray, time_step: float | None = None
@@ -262,17 +271,34 @@ def hertz_start_deformed(
     """Return :func:`hertz_start`'s (pressure, eccentricity) and the pressure's deformation Dl.
 
     ``prob.film(pressure, ecc, Dl)`` is then ``prob.film(pressure, ecc)`` without a second FFT.
+    The pressure and Dl depend on the load alone (not on the wear gap or the film target): on
+    grids up to ``HERTZ_CACHE_GRID_LIMIT`` nodes they are kept per load vector
+    (``prob.hertz_cache``, read-only arrays), so the reference merit of a gait cycle's step
+    (:meth:`hipwear.newton.NewtonSolver.reference_merit`, computed anew after every wear update)
+    costs no FFT after the first update; the same bits as computing them again.
     """
     u_f = prob.load / float(np.linalg.norm(prob.load))
-    gamma_a = min(_hertz(prob)["half_angle_rad"], 1.2)
     cos_g = np.tensordot(u_f, prob.grid.r_hat, axes=1)
-    gamma = np.arccos(np.clip(cos_g, -1.0, 1.0))
-    p = np.where(gamma < gamma_a, np.sqrt(np.clip(1.0 - (gamma / gamma_a) ** 2, 0.0, None)), 0.0)
-    p[[0, -1], :] = 0.0
-    p[:, [0, -1]] = 0.0
-    w = prob.load_of(p)
-    pressure = p * float(np.dot(prob.w_target, u_f) / np.dot(w, u_f))
-    deformation = prob.deformation(pressure)
+    key = prob.load.tobytes()
+    cached = prob.hertz_cache.get(key)
+    if cached is None:
+        gamma_a = min(_hertz(prob)["half_angle_rad"], 1.2)
+        gamma = np.arccos(np.clip(cos_g, -1.0, 1.0))
+        p = np.where(gamma < gamma_a, np.sqrt(np.clip(1.0 - (gamma / gamma_a) ** 2, 0.0, None)), 0.0)
+        p[[0, -1], :] = 0.0
+        p[:, [0, -1]] = 0.0
+        w = prob.load_of(p)
+        pressure = p * float(np.dot(prob.w_target, u_f) / np.dot(w, u_f))
+        deformation = prob.deformation(pressure)
+        if prob.grid.n <= HERTZ_CACHE_GRID_LIMIT:
+            for arr in (pressure, deformation):
+                arr.setflags(write=False)
+            prob.hertz_cache[key] = (pressure, deformation)
+            while len(prob.hertz_cache) > _HERTZ_CACHE_SIZE:
+                prob.hertz_cache.popitem(last=False)
+    else:
+        prob.hertz_cache.move_to_end(key)
+        pressure, deformation = cached
     dl = deformation + prob.extra_film
     mask = cos_g > 0.2
     s = float(np.min((1.0 + dl[mask] - film_target) / cos_g[mask]))

@@ -1,4 +1,4 @@
-"""Gather of dense blocks of the elastic influence matrix (model.md 6.1), for the preconditioner.
+"""Dense blocks of the elastic influence matrix (model.md 6.1), and the deformation of a few point loads.
 
 Legend: ``infl`` the (2n - 1, 2n - 1) cell kernel (any units; deformation at offset (i', j') per
 unit pressure, ``infl[i' + n - 1, j' + n - 1]``), ``rows`` / ``cols`` flat node indices
@@ -21,3 +21,21 @@ def gather_influence(infl, n, rows, cols, out):
             ib = cols[b] // n
             jb = cols[b] - ib * n
             out[a, b] = infl[ia - ib + n - 1, ja - jb + n - 1]
+
+
+@jit
+def add_point_deformations(infl, n, nodes, values, out):
+    """Add to ``out`` (n, n) the deformation of the loads ``values`` at the flat nodes ``nodes``.
+
+    out[i, j] += sum_a values[a] infl[i - i_a + n - 1, j - j_a + n - 1]: the convolution of a
+    pressure field that is zero but at a few nodes, directly (n^2 multiply-adds per node, against
+    an FFT for the whole field).
+    """
+    for a in range(nodes.size):
+        ia = nodes[a] // n
+        ja = nodes[a] - ia * n
+        c = values[a]
+        for i in range(n):
+            row = i - ia + n - 1
+            for j in range(n):
+                out[i, j] += c * infl[row, j - ja + n - 1]

@@ -597,3 +597,76 @@ def test_a_stale_dense_window_preconditioner_gets_one_short_gmres_cycle_before_t
     scale = float(np.abs(dp_fresh).max())
     np.testing.assert_allclose(dp, dp_fresh, atol=1e-5 * scale)
     np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
+
+
+def test_a_newton_direction_carries_its_film_change_and_line_search_films_follow_from_it() -> None:
+    """The direction's film change comes from GMRES's vectors (no FFT of the direction) and
+    equals the deformation of dP minus r_hat . dX; a line-search trial's film is the iterate's
+    plus alpha times that change, with the projected nodes' deformation summed directly (a few
+    nodes) or by FFT (many): each equals ``prob.film`` of the trial to rounding."""
+    from hipwear.newton import _DIRECT_CLIP_MAX, contact_window, trial_film
+    from hipwear.steady_problem import row_scaling
+
+    prob, solver, it = _prolonged(33)
+    n = prob.grid.n
+    mask = np.zeros(prob.grid.shape, dtype=bool)
+    mask[1:-1, 1:-1] = True
+    window = contact_window(prob, it, mask)
+    sigma = row_scaling(prob, it.pressure, it.film)
+    dp, dx = solver.newton_direction(it, window, rtol=1e-6, sigma=sigma)
+    assert solver.film_change is not None
+    expected = prob.deformation(dp) - (prob.rigid_shape @ dx).reshape(n, n)
+    scale = float(np.abs(expected).max())
+    np.testing.assert_allclose(solver.film_change, expected, rtol=0, atol=1e-10 * scale)
+
+    rng = np.random.default_rng(6)
+    film_scale = float(np.abs(it.film).max())
+    for clipped in (0, 5, 3 * _DIRECT_CLIP_MAX):  # none, the direct sum, the FFT
+        step = rng.standard_normal((n, n)) * float(it.pressure.max()) * 0.05
+        step[[0, -1], :] = 0.0
+        step[:, [0, -1]] = 0.0
+        raw = it.pressure + step
+        positive = np.flatnonzero((raw[1:-1, 1:-1] > 0).ravel())
+        raw[1:-1, 1:-1][raw[1:-1, 1:-1] < 0] = 0.0
+        flat = raw[1:-1, 1:-1].reshape(-1)
+        flat[rng.choice(positive, clipped, replace=False)] = -1e-3  # the projected nodes
+        raw[1:-1, 1:-1] = flat.reshape(n - 2, n - 2)
+        p_new = np.maximum(raw, 0.0)
+        d_x = rng.standard_normal(3) * 1e-3
+        change = prob.deformation(raw - it.pressure) - (prob.rigid_shape @ d_x).reshape(n, n)
+        film = trial_film(prob, it.film, 1.0, change, raw, p_new, it.ecc + d_x)
+        assert int(np.count_nonzero(raw < 0)) == clipped
+        exact = prob.film(p_new, it.ecc + d_x)
+        np.testing.assert_allclose(film, exact, rtol=0, atol=1e-12 * film_scale)
+
+
+def test_the_hertzian_start_is_kept_per_load_and_equals_a_fresh_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """hertz_start_deformed keeps (pressure, deformation) per load vector, read-only, on grids up
+    to HERTZ_CACHE_GRID_LIMIT: a second call returns the same arrays, bit for bit a fresh
+    problem's, and the eccentricity still follows the wear gap (extra film) of the call."""
+    from hipwear import steady_problem
+    from hipwear.steady_problem import hertz_start_deformed
+
+    params = get_preset("head28")
+    params.numerics.grid = 33
+    load, omega = np.array([0.0, 3000.0, 0.0]), np.array([2.0, 0.0, 0.0])
+    prob = SteadyProblem(params, load, omega)
+    p1, e1, d1 = hertz_start_deformed(prob, 1e-3)
+    assert not p1.flags.writeable and not d1.flags.writeable
+    prob.extra_film = np.full(prob.grid.shape, 2e-4)  # a uniform wear gap of 2e-4 clearances
+    p2, e2, d2 = hertz_start_deformed(prob, 1e-3)
+    assert p2 is p1 and d2 is d1
+    fresh = SteadyProblem(params, load, omega)
+    fresh.extra_film = prob.extra_film
+    p3, e3, d3 = hertz_start_deformed(fresh, 1e-3)
+    np.testing.assert_array_equal(p3, p1)
+    np.testing.assert_array_equal(d3, d1)
+    np.testing.assert_array_equal(e3, e2)
+    assert float(np.linalg.norm(e2)) > float(np.linalg.norm(e1))  # the head sits deeper in the gap
+    prob.set_operating_point(np.array([0.0, 1500.0, 0.0]), omega)
+    assert hertz_start_deformed(prob, 1e-3)[0] is not p1  # another load: computed anew
+    assert len(prob.hertz_cache) == 2
+    monkeypatch.setattr(steady_problem, "HERTZ_CACHE_GRID_LIMIT", 17)
+    above = SteadyProblem(params, load, omega)
+    hertz_start_deformed(above, 1e-3)
+    assert not above.hertz_cache  # grids above the limit keep nothing

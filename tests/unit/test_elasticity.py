@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.special import eval_legendre
 
-from hipwear._kernels.elastic import gather_influence
+from hipwear._kernels.elastic import add_point_deformations, gather_influence
 from hipwear._kernels.legendre import legendre_series, legendre_table
 from hipwear.elasticity import (
     ElasticKernel,
@@ -322,3 +322,23 @@ def test_influence_block_gather_matches_gold() -> None:
     out = np.empty((rows.size, cols.size))
     gather_influence(infl, n, rows, cols, out)
     np.testing.assert_array_equal(out, gather_influence_gold(infl, n, rows, cols))
+
+
+def test_point_load_deformations_equal_the_fft_convolution() -> None:
+    """The direct sum over a few loaded nodes equals the kernel's FFT deformation of that field
+    (which the direct-sum test above ties to model.md 6.1), added onto what ``out`` holds."""
+    g = H28.geometry
+    grid = CupGrid(33, 0.0, g.head_radius_m)
+    kernel = ElasticKernel.build(grid, g, MAT, "layered")
+    n = grid.n
+    rng = np.random.default_rng(5)
+    nodes = np.sort(rng.choice(n * n, 7, replace=False)).astype(np.int64)
+    nodes[0] = 0  # a corner: the largest offsets, n - 1 both ways
+    values = rng.uniform(0.5, 2.0, nodes.size) * 1e6
+    field = np.zeros(n * n)
+    field[nodes] = values
+    base = rng.standard_normal((n, n)) * 1e-9
+    out = base.copy()
+    add_point_deformations(np.asarray(kernel.influence), n, nodes, values, out)
+    expected = base + kernel.deformation(field.reshape(n, n))
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-12 * float(np.abs(expected).max()))

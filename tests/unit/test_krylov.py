@@ -66,3 +66,22 @@ def test_zero_right_hand_side_and_bad_arguments() -> None:
     assert out.converged and out.iterations == 0 and not out.x.any()
     with pytest.raises(ValueError, match="rtol"):
         gmres(lambda v: a @ v, lambda v: v, np.ones(60), rtol=0.0, restart=5, maxiter=1)
+
+
+def test_the_image_of_the_solution_is_the_combination_of_the_matvec_images() -> None:
+    """With ``image`` (L v of the latest matvec's v), the result carries L x without applying L
+    to x: over restarts, and with a preconditioner, to rounding."""
+    a, b = _system(seed=2)
+    lin = np.random.default_rng(3).normal(size=(25, a.shape[0]))
+    latest: list[np.ndarray] = []
+
+    def matvec(v: np.ndarray) -> np.ndarray:
+        latest[:] = [lin @ v]
+        return a @ v
+
+    diag = np.diag(a).copy()
+    out = gmres(matvec, lambda v: v / diag, b, rtol=1e-9, restart=4, maxiter=40, image=lambda: latest[0])
+    assert out.converged and out.iterations > 4  # restarted at least once
+    assert out.image is not None
+    np.testing.assert_allclose(out.image, lin @ out.x, rtol=0, atol=1e-12 * float(np.abs(lin @ out.x).max()))
+    assert gmres(matvec, lambda v: v, b, rtol=1e-6, restart=5, maxiter=1).image is None

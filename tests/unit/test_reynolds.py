@@ -183,6 +183,23 @@ def test_jacobian_diagonal_matches_the_assembled_jacobian(scheme: str, time_step
         op.jacobian_diagonal(pressure, film, np.array([0]), d00)
 
 
+@pytest.mark.parametrize("row", [0, 5, 32, 33, 2 * 33 - 1, 33 * 33 - 1, -1, 33 * 33, 10**6])
+def test_jacobian_kernels_refuse_rows_off_the_interior(row: int) -> None:
+    """Edge nodes (first or last grid line either way) and indices off the grid are refused with
+    a ValueError before the kernels read a row's neighbours; interior rows pass."""
+    n = 33
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=8)
+    op = _operator(grid, omega, "first", DT)
+    rows = np.array([n + 1, row, 2 * n + 5])
+    with pytest.raises(ValueError, match="interior"):
+        op.jacobian_diagonal(pressure, film, rows, 0.37)
+    with pytest.raises(ValueError, match="interior"):
+        op.jacobian_parts(pressure, film, rows)
+    inner = np.array([n + 1, 2 * n - 2, (n - 2) * n + n - 2])
+    assert op.jacobian_diagonal(pressure, film, inner, 0.37).shape == (3,)
+
+
 # --------------------------------------------------------------------------- (c) surface velocity (R2)
 
 
