@@ -1,7 +1,8 @@
 """Right-preconditioned restarted GMRES for the Newton directions of :mod:`hipwear.newton`.
 
 Flexible GMRES (Saad 1993, SIAM J Sci Comput 14:461; Saad, *Iterative Methods for Sparse
-Linear Systems*, 2nd ed., algorithm 9.6) with modified Gram-Schmidt and Givens rotations.  With
+Linear Systems*, 2nd ed., algorithm 9.6) with modified Gram-Schmidt and Givens rotations (one
+compiled Arnoldi step, :func:`hipwear._kernels.krylov.arnoldi_step`).  With
 the preconditioner on the right, the Arnoldi least-squares residual is the residual of the
 system itself, so the convergence test needs no extra operator application, and the start is
 x0 = 0: the first iterate is the best multiple of M b, at least as good as the start M b.
@@ -16,12 +17,12 @@ measured, see the README's Performance section).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._kernels.krylov import arnoldi_step
 from .grid import FloatArray
 
 __all__ = ["GmresResult", "gmres"]
@@ -134,21 +135,11 @@ def gmres(
                     images = np.empty((restart, lv.size))
                     image_x = np.zeros(lv.size)
                 images[j] = lv
-            for i in range(j + 1):
-                hess[i, j] = float(np.dot(w, basis[i]))
-                w -= hess[i, j] * basis[i]
-            h_next = float(np.linalg.norm(w))
-            for i in range(j):  # earlier rotations on the new column
-                a, c = hess[i, j], hess[i + 1, j]
-                hess[i, j] = cs[i] * a + sn[i] * c
-                hess[i + 1, j] = -sn[i] * a + cs[i] * c
-            denom = math.hypot(hess[j, j], h_next)
+            w = np.ascontiguousarray(w, dtype=float)
+            # Gram-Schmidt against the basis and the Givens rotation of column j, compiled
+            h_next, denom = arnoldi_step(w, basis, hess, cs, sn, g, j)
             if denom == 0.0:  # A M v = 0: singular operator; stop with what the cycle has
                 break
-            cs[j], sn[j] = hess[j, j] / denom, h_next / denom
-            hess[j, j] = denom
-            g[j + 1] = -sn[j] * g[j]
-            g[j] *= cs[j]
             total += 1
             used = j + 1
             # h_next ~ 0: the Krylov space holds the solution (happy breakdown)

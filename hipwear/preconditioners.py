@@ -22,8 +22,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import row_update
+from ._kernels.blocks import compact_rows
 from ._kernels.elastic import gather_influence
 from ._parallel import start
+from ._sparse import csr
 from .cholesky import grid_elimination_rank
 from .errors import InvalidParameterError
 from .grid import FloatArray
@@ -298,9 +300,11 @@ class PreconditionerBuilder:
         single = SchurPreconditioner.factorised_in_single(active_kind.size)
         dh_dep = dep = rows_wf = None
         if np.any(wf):
-            dh_w = d_h[np.searchsorted(fluid_pos, win_red[~cav][wf])]
-            dep = np.unique(dh_w.indices)
-            dh_dep = dh_w[:, dep].astype(np.float32) if single else dh_w[:, dep]
+            # dr/dH of the window's fluid rows on the nodes they depend on (d_h[rows][:, dep])
+            dep, ptr, idx, val = compact_rows(
+                d_h.indptr, d_h.indices, d_h.data, np.searchsorted(fluid_pos, win_red[~cav][wf]), d_h.shape[1]
+            )
+            dh_dep = csr(val.astype(np.float32) if single else val, idx, ptr, (ptr.size - 1, dep.size))
             rows_wf = np.flatnonzero(wf)
 
         def dense_block() -> FloatArray:

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from ._kernels.blocks import split_blocks
+from ._kernels.schur_solve import far_field_solve
 from ._sparse import csr
 from .cholesky import ScaledSymmetricSolver
 from .grid import FloatArray
@@ -167,8 +168,38 @@ class SchurPreconditioner:
         """Return M^-1 b (b in reduced numbering: the interior nodes, then X)."""
         b = np.asarray(b).ravel()
         xc = b[self.c]
-        yf = self.lu_ff.solve(b[self.f] - self.a_fc @ xc)
-        rhs = b[self.z] - self.a_zc @ xc - self.a_zf @ yf
+        chol = self.lu_ff
+        if isinstance(chol, ScaledSymmetricSolver):  # the far-field half in one compiled call
+            b = np.ascontiguousarray(b, dtype=float)
+            yf = np.empty(self.f.size)
+            rhs = np.empty(self.z.size)
+            fc, zc, zf = self.a_fc, self.a_zc, self.a_zf
+            factor = chol.chol
+            far_field_solve(
+                b,
+                self.c,
+                self.f,
+                self.z,
+                fc.indptr,
+                fc.indices,
+                fc.data,
+                chol.scale,
+                chol.perm,
+                factor.lp,
+                factor.li,
+                factor.lx,
+                zc.indptr,
+                zc.indices,
+                zc.data,
+                zf.indptr,
+                zf.indices,
+                zf.data,
+                yf,
+                rhs,
+            )
+        else:
+            yf = self.lu_ff.solve(b[self.f] - self.a_fc @ xc)
+            rhs = b[self.z] - self.a_zc @ xc - self.a_zf @ yf
         if self.cav_cols.size:
             rhs[: self.n_w] -= self.dense_zc @ b[self.cav_cols]
         if self.single:

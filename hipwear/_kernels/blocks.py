@@ -154,3 +154,45 @@ def upper_csc(row, col, val, scale, inv):
             indices[q] = pr
             data[q] = -val[e] / scale[row[e]]
     return indptr, indices, data
+
+
+@jit
+def compact_rows(indptr, indices, data, rows, n_cols):
+    """Return (cols, ptr, idx, val): rows ``rows`` of a compressed-row matrix on its used columns only.
+
+    ``cols`` the ascending distinct columns those rows use (of ``n_cols``); ``ptr, idx, val`` the
+    rows in compressed form with columns renumbered as positions in ``cols``, every row's entries
+    in their original order: what scipy's ``A[rows][:, cols]`` gives (the dense elastic block's
+    dr/dH of the window rows, :meth:`hipwear.preconditioners.PreconditionerBuilder.dense_window`),
+    without its two fancy-indexing passes.
+    """
+    used = np.zeros(n_cols, dtype=np.bool_)
+    total = 0
+    for a in range(rows.size):
+        r = rows[a]
+        total += indptr[r + 1] - indptr[r]
+        for p in range(indptr[r], indptr[r + 1]):
+            used[indices[p]] = True
+    position = np.empty(n_cols, dtype=np.int64)
+    count = 0
+    for j in range(n_cols):
+        if used[j]:
+            position[j] = count
+            count += 1
+    cols = np.empty(count, dtype=np.int64)
+    for j in range(n_cols):
+        if used[j]:
+            cols[position[j]] = j
+    ptr = np.empty(rows.size + 1, dtype=np.int64)
+    idx = np.empty(total, dtype=np.int64)
+    val = np.empty(total, dtype=data.dtype)
+    ptr[0] = 0
+    k = 0
+    for a in range(rows.size):
+        r = rows[a]
+        for p in range(indptr[r], indptr[r + 1]):
+            idx[k] = position[indices[p]]
+            val[k] = data[p]
+            k += 1
+        ptr[a + 1] = k
+    return cols, ptr, idx, val

@@ -670,3 +670,33 @@ def test_the_hertzian_start_is_kept_per_load_and_equals_a_fresh_one(monkeypatch:
     above = SteadyProblem(params, load, omega)
     hertz_start_deformed(above, 1e-3)
     assert not above.hertz_cache  # grids above the limit keep nothing
+
+
+def test_the_compiled_far_field_half_of_a_schur_solve_gives_the_numpy_path_bits() -> None:
+    """SchurPreconditioner.solve with a Cholesky far field runs its far-field half in one compiled
+    call (hipwear._kernels.schur_solve); the solve is bit for bit the NumPy and scipy path's."""
+    from hipwear.cholesky import ScaledSymmetricSolver
+    from hipwear.newton import contact_window
+
+    prob, solver, it = _prolonged(33)
+    mask = np.zeros(prob.grid.shape, dtype=bool)
+    mask[1:-1, 1:-1] = True
+    window = contact_window(prob, it, mask)
+    precond = solver.builder.dense_window(solver.linearise(it), it.kind, window)
+    chol = precond.lu_ff
+    assert isinstance(chol, ScaledSymmetricSolver)
+
+    class Generic:  # the same factor behind the generic interface: the NumPy path
+        def solve(self, v: np.ndarray) -> np.ndarray:
+            return chol.solve(v)
+
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        b = rng.standard_normal(prob.interior.size + 3)
+        fused = precond.solve(b)
+        precond.lu_ff = Generic()
+        try:
+            generic = precond.solve(b)
+        finally:
+            precond.lu_ff = chol
+        np.testing.assert_array_equal(fused, generic)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from hipwear._kernels.blocks import split_blocks, upper_csc
+from hipwear._kernels.blocks import compact_rows, split_blocks, upper_csc
 from hipwear.schur import SchurPreconditioner, _split_blocks
 from tests.kernels.gold_blocks import split_blocks_gold, upper_csc_gold
 
@@ -69,3 +69,28 @@ def test_an_unsorted_window_is_refused_with_a_clear_error() -> None:
     window = np.array([7, 3, 9], dtype=np.int64)
     with pytest.raises(ValueError, match="z indices must be ascending"):
         SchurPreconditioner(jac, window, np.zeros(3, bool), np.zeros((3, 3)), np.zeros(0, np.int64), m, True)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compact_rows_equals_scipys_row_then_column_indexing(seed: int) -> None:
+    """compact_rows gives scipy's d_h[rows][:, cols] with cols its distinct used columns: the same
+    columns, compressed rows, entries and entry order (repeated columns in a row kept apart), so
+    the dense elastic block's sparse-dense product sums in the same order."""
+    rng = np.random.default_rng(seed)
+    n_rows, n_cols = 120, 500
+    counts = rng.integers(0, 14, n_rows)
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    indices = rng.integers(0, n_cols, int(indptr[-1])).astype(np.int64)
+    indices[1] = indices[0] if counts[0] >= 2 else indices[1]  # a repeated column in a row
+    data = rng.standard_normal(indices.size)
+    mat = sp.csr_matrix((data, indices, indptr), shape=(n_rows, n_cols))
+    rows = np.sort(rng.choice(n_rows, 40, replace=False)).astype(np.int64)
+    cols, ptr, idx, val = compact_rows(
+        mat.indptr.astype(np.int64), mat.indices.astype(np.int64), mat.data, rows, n_cols
+    )
+    picked = mat[rows]
+    np.testing.assert_array_equal(cols, np.unique(picked.indices))
+    ref = picked[:, cols]
+    np.testing.assert_array_equal(ptr, ref.indptr)
+    np.testing.assert_array_equal(idx, ref.indices)
+    np.testing.assert_array_equal(val, ref.data)

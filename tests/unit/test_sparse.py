@@ -21,6 +21,6 @@ def test_csr_from_int64_parts_equals_scipys_matrix() -> None:
     assert ours.indices.dtype == theirs.indices.dtype  # scipy's own choice at this size
     np.testing.assert_array_equal(ours.indices, theirs.indices)
     np.testing.assert_array_equal(ours.indptr, theirs.indptr)
-    assert ours.data is data  # not copied
+    assert np.shares_memory(ours.data, data)  # not copied
     x = rng.standard_normal(cols)
     np.testing.assert_array_equal(ours @ x, theirs @ x)
