@@ -31,6 +31,15 @@ the linear system (its scar is swept, its rate per point lower), only its rates 
 
 The linear system is symmetric positive definite (C is, G >= 0) and is solved by conjugate
 gradients with a Jacobi preconditioner, C applied by the kernel's zero-padded FFT.
+
+"Carries pressure" means p_k above ``CONTACT_PRESSURE`` (1e-9) times the step's p_max.  Both g
+(the whole mobility of a step whose p_k > 0) and the corrected rate (``m max(p_k + dp, 0)`` where
+p_k > 0) jump where p_k leaves 0, and the Newton solution leaves rounding-level pressures (about
+1e-11 of p_max) at some fluid nodes of a cavitation front, which a change of rounding elsewhere
+turns to 0 or back.  With ``p_k > 0`` as the test, such a change (session 20: four such nodes, the
+inputs otherwise equal to 2e-11) moved dp by 0.3 % and the update's volume ratio by 7e-5 (33
+nodes, 10 steps, the golden regression run); with the threshold the two inputs give the same
+ratio to 2e-12 (thresholds of 1e-12 and 1e-9 the same ratio, 1e-6 another by 6e-6).
 """
 
 from __future__ import annotations
@@ -47,9 +56,10 @@ from .errors import ConvergenceError, InvalidParameterError
 from .grid import CupGrid, FloatArray
 from .wear import CycleWearAccumulator, HeadGrid
 
-__all__ = ["ImplicitCorrection", "implicit_cycle_wear"]
+__all__ = ["CONTACT_PRESSURE", "ImplicitCorrection", "implicit_cycle_wear"]
 
 CG_TOLERANCE = 1e-8  # relative residual of each conjugate-gradient solve
+CONTACT_PRESSURE = 1e-9  # a node carries pressure at a step above this share of the step's p_max
 CG_MAX_ITERATIONS = 500
 
 
@@ -137,6 +147,11 @@ def implicit_cycle_wear(
         raise InvalidParameterError("implicit wear update: one pressure and one mobility map per step needed")
     q = np.asarray(rotations, dtype=float)
     p_steps = np.asarray(pressures, dtype=float)
+    # the pressures Newton leaves at rounding level (about 1e-11 of p_max at a few fluid nodes of
+    # a cavitation front) are no contact: with them a node's g and its correction would depend on
+    # rounding (module docstring)
+    peak = p_steps.max(axis=(1, 2), keepdims=True)
+    p_steps = np.where(p_steps > CONTACT_PRESSURE * peak, p_steps, 0.0)
     m_steps = np.asarray(mobilities, dtype=float)
     explicit: FloatArray = np.sum(m_steps * p_steps, axis=0) * dt
     g: FloatArray = np.sum(np.where(p_steps > 0.0, m_steps, 0.0), axis=0) * dt

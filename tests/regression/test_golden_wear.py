@@ -6,7 +6,10 @@ reference solution: the test catches unintended changes anywhere in the chain (k
 Newton, transient, wear, maps).  Tolerance 1e-4 relative: the per-step Newton tolerance (1e-6 in
 the residual) lets harmless solver changes move the results by ~1e-6; physics changes move them
 by far more.  After an intended change, regenerate with ``HIPWEAR_UPDATE_GOLDEN=1 pytest
-tests/regression`` and say why in the commit.
+tests/regression`` and say why in the commit.  (Until session 20 the implicit update counted
+rounding-level pressures at a cavitation front as contact, and rounding changes in the solver
+moved the first update's volume by up to 1e-4; with ``hipwear.wear_update.CONTACT_PRESSURE``
+the session-19 and session-20 solvers give the same volumes to 12 digits.)
 """
 
 from __future__ import annotations

@@ -128,3 +128,27 @@ def test_a_long_interval_flattens_the_deposit_and_keeps_cup_and_head_volumes_equ
         assert correction.volume_ratio == pytest.approx(v_cup / float(np.sum(cup_x * grid.node_area)))
         peaks.append(cup.max())
     assert cup_x.max() > peaks[0] > peaks[1] > peaks[2] > 0.0
+
+
+def test_rounding_level_pressures_at_the_contact_edge_do_not_change_the_update(cycle: dict[str, Any]) -> None:
+    """Pressures below CONTACT_PRESSURE times the step's p_max (what Newton leaves at a few fluid
+    nodes of a cavitation front) are no contact: the same maps and pressure change as without
+    them, where counting them (the test p > 0) would move the update (README, session 20)."""
+    from hipwear.wear_update import CONTACT_PRESSURE
+
+    base = _update(cycle, 100_000)
+    rng = np.random.default_rng(3)
+    noisy = dict(cycle)
+    noisy["pressures"] = []
+    for p in cycle["pressures"]:
+        q = p.copy()
+        edge = np.flatnonzero((q == 0.0).ravel())
+        pick = rng.choice(edge, 40, replace=False)
+        q.ravel()[pick] = float(p.max()) * 1e-11  # rounding-level, far below the threshold
+        noisy["pressures"].append(q)
+    assert 1e-11 < CONTACT_PRESSURE
+    moved = _update(noisy, 100_000)
+    np.testing.assert_allclose(moved[0], base[0], rtol=0, atol=1e-12 * float(np.abs(base[0]).max()))
+    np.testing.assert_allclose(moved[1], base[1], rtol=0, atol=1e-12 * float(np.abs(base[1]).max()))
+    assert moved[2].nodes == base[2].nodes
+    assert moved[2].volume_ratio == pytest.approx(base[2].volume_ratio, rel=1e-12)
