@@ -114,3 +114,55 @@ def start(func: Callable[..., Any], *args: Any) -> Any:
         except Exception as exc:  # raised by result(), as from the helper thread
             return _Done(error=exc)
     return _pool().submit(func, *args)
+
+
+class _SharedTasks:
+    """Independent tasks taken in order by the helper thread and, from ``result()``, the caller."""
+
+    def __init__(self, tasks: list[Callable[[], None]], value: Any) -> None:
+        self._tasks = tasks
+        self._value = value
+        self._next = 0
+        self._lock = threading.Lock()
+        self._helper: Any = None
+
+    def _claim(self) -> Callable[[], None] | None:
+        with self._lock:
+            if self._next >= len(self._tasks):
+                return None
+            task = self._tasks[self._next]
+            self._next += 1
+            return task
+
+    def run(self) -> None:
+        """Run tasks until none is left unclaimed."""
+        while (task := self._claim()) is not None:
+            task()
+
+    def result(self) -> Any:
+        """Run the tasks still unclaimed here, wait for the helper's, return the value."""
+        try:
+            self.run()
+        finally:
+            if self._helper is not None:
+                self._helper.result()  # its exception, if any, is raised here
+        return self._value
+
+
+def start_shared(tasks: list[Callable[[], None]], value: Any) -> Any:
+    """Start independent ``tasks`` on the helper thread; ``result()`` shares the rest and returns ``value``.
+
+    The caller does its own work meanwhile; its ``result()`` call then takes the tasks the helper
+    has not started (each task is run once, by one thread), waits for the helper's last one and
+    returns ``value`` (what the tasks write: each must write its own part of it, so the result does
+    not depend on which thread ran which task).  With one thread all tasks run here at once.
+    """
+    shared = _SharedTasks(tasks, value)
+    if thread_count() < 2:
+        try:
+            shared.run()
+        except Exception as exc:  # raised by result(), as from the helper thread
+            return _Done(error=exc)
+        return _Done(value)
+    shared._helper = _pool().submit(shared.run)
+    return shared

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
@@ -24,7 +25,7 @@ import scipy.sparse as sp
 from . import row_update
 from ._kernels.blocks import compact_rows
 from ._kernels.elastic import gather_influence
-from ._parallel import start
+from ._parallel import start_shared
 from ._sparse import csr
 from .cholesky import grid_elimination_rank
 from .errors import InvalidParameterError
@@ -49,7 +50,7 @@ __all__ = [
 # what a Newton direction is preconditioned with: a factorisation, or one with rows replaced
 Preconditioner: TypeAlias = "SchurPreconditioner | RowUpdatedSolver"
 
-_DENSE_BLOCK = 1024  # columns per block when the dense elastic block is assembled
+_DENSE_BLOCK = 256  # columns per task when the dense elastic block is assembled (two threads)
 _ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
@@ -307,20 +308,27 @@ class PreconditionerBuilder:
             dh_dep = csr(val.astype(np.float32) if single else val, idx, ptr, (ptr.size - 1, dep.size))
             rows_wf = np.flatnonzero(wf)
 
-        def dense_block() -> FloatArray:
-            dense = np.empty((active_kind.size, win_red.size), dtype=np.float32 if single else float)
-            if dh_dep is not None and dep is not None:
-                for first in range(0, window.size, _DENSE_BLOCK):
-                    cols = slice(first, first + _DENSE_BLOCK)
-                    dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols], single)
-            if np.any(wfl):
-                blk = self.dense_elastic(window[~cav][wfl], columns)
-                blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
-                dense[wfl] = blk
-            return dense
+        dense = np.empty((active_kind.size, win_red.size), dtype=np.float32 if single else float)
 
-        # the dense block on the helper thread while the sparse part is factorised here
-        dense_future = start(dense_block)
+        def fluid_columns(first: int) -> None:
+            cols = slice(first, first + _DENSE_BLOCK)
+            if dh_dep is not None and dep is not None:
+                dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols], single)
+
+        def floor_rows() -> None:
+            blk = self.dense_elastic(window[~cav][wfl], columns)
+            blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
+            dense[wfl] = blk
+
+        # the dense block in column blocks on the helper thread while the sparse part is factorised
+        # here; the blocks it has not started when that is done are computed here (each writes its
+        # own columns of the fluid rows, or the floor rows: the same array either way)
+        tasks: list[Callable[[], None]] = []
+        if dh_dep is not None:
+            tasks += [partial(fluid_columns, first) for first in range(0, window.size, _DENSE_BLOCK)]
+        if np.any(wfl):
+            tasks.append(floor_rows)
+        dense_future = start_shared(tasks, dense)
         return SchurPreconditioner(
             lin.local_jacobian(),
             win_red,

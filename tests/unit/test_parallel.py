@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hipwear._parallel import run_pair, start, thread_count
+from hipwear._parallel import run_pair, start, start_shared, thread_count
 from hipwear.ehl import SteadyProblem, _coarse_solution, _prolong
 from hipwear.errors import InvalidParameterError
 from hipwear.multigrid import FASMultigrid
@@ -93,3 +93,31 @@ def test_start_returns_the_result_and_raises_its_error(monkeypatch: pytest.Monke
     pending = start(square, -np.ones(2))  # the error comes with the result, on either path
     with pytest.raises(ValueError, match="negative"):
         pending.result()
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_shared_tasks_run_once_each_and_raise_their_errors(
+    monkeypatch: pytest.MonkeyPatch, threads: str
+) -> None:
+    """start_shared: every task runs exactly once (on the helper or in result()), result() returns
+    the value they wrote, and a task's exception is raised by result()."""
+    monkeypatch.setenv("HIPWEAR_THREADS", threads)
+    out = np.zeros(12)
+    runs = np.zeros(12, dtype=int)
+
+    def put(k: int) -> None:
+        runs[k] += 1
+        out[k] = float(np.sum(np.arange(20000) % (k + 2)))  # some work per task
+
+    tasks = [lambda k=k: put(k) for k in range(12)]
+    future = start_shared(tasks, out)
+    assert future.result() is out
+    assert runs.tolist() == [1] * 12
+    assert out.tolist() == [float(np.sum(np.arange(20000) % (k + 2))) for k in range(12)]
+
+    def fail() -> None:
+        raise ValueError("task failed")
+
+    failing = start_shared([fail, *tasks[:2]], out)  # the error waits for result()
+    with pytest.raises(ValueError, match="task failed"):
+        failing.result()
