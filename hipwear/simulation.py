@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult
-from .ehl import SteadyResult
+from .ehl import MEMORY_GRID_LIMIT, SteadyResult
 from .errors import ConvergenceError, InvalidParameterError, SimulationError
 from .gait import GaitProfile, load_profile
 from .grid import CupGrid, FloatArray, set_frozen
@@ -64,6 +64,7 @@ from .params import HipParams
 from .transient import CycleSolver
 from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_mobility, wear_rate
 from .wear_params import RunSettings, WearLaw
+from .wear_sampling import SAMPLING_BUDGET_MB, SamplingPlans
 from .wear_update import implicit_cycle_wear
 
 __all__ = ["CycleWear", "Simulation", "Snapshot"]
@@ -246,6 +247,10 @@ class Simulation:
         grid = self.solver.grid
         self.head_grid = HeadGrid.matching(grid)
         self.state = WearState(grid, self.head_grid)
+        # the map transfers' cells and weights per step rotation (hipwear.wear_sampling), kept up
+        # to 129 nodes (133 MB there; none at 257, whose memory goal is 2 GB)
+        budget = SAMPLING_BUDGET_MB if grid.n <= MEMORY_GRID_LIMIT else 0.0
+        self._plans = SamplingPlans(grid, self.head_grid, budget)
         samples = self.profile.sample(self.settings.steps, self.settings.kinematics)
         self._rotations: FloatArray = samples["Q"]
         self._speeds = np.stack([sliding_speed(grid, w) for w in samples["omega"]])
@@ -288,7 +293,7 @@ class Simulation:
         # the same steps recur in every cycle of an update: each head sampling is done once per update
         gap = self._gaps.get(t)
         if gap is None:
-            gap = self.state.depth_on_cup(self.profile.rotation(t))
+            gap = self.state.depth_on_cup(self.profile.rotation(t), plans=self._plans)
             gap.setflags(write=False)
             self._gaps[t] = gap
         return gap
@@ -362,7 +367,7 @@ class Simulation:
         return result, wear, solved
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
-        acc = CycleWearAccumulator(self.grid, self.head_grid)
+        acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
         for k, rate in enumerate(rates):
             acc.add_step(rate, self._rotations[k], self.time_step)
         cup, head = acc.maps()
@@ -382,6 +387,7 @@ class Simulation:
             self.solver.problem.kernel,
             self.grid,
             self.head_grid,
+            self._plans,
         )
         log.info(
             "implicit update: %d contact nodes, %d CG iterations, volume x %.4f, dp %.2f to %.2f MPa",

@@ -20,15 +20,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ._kernels.wear import sample_cup_field, sample_cup_support, sample_head_field
+from ._kernels.wear import (
+    apply_cup_plan,
+    apply_head_plan,
+    sample_cup_field,
+    sample_cup_support,
+    sample_head_field,
+)
 from .errors import InvalidParameterError
 from .grid import CupGrid, FloatArray, set_frozen, unit_vectors
 from .reynolds import surface_velocity
+
+if TYPE_CHECKING:
+    from .wear_sampling import SamplingPlans
 from .wear_params import WearLaw
 
 __all__ = [
@@ -246,6 +255,7 @@ def cup_field_on_head(
     cup_grid: CupGrid,
     head_grid: HeadGrid,
     out: FloatArray | None = None,
+    plans: SamplingPlans | None = None,
 ) -> FloatArray:
     """Sample a cup-grid field at the head nodes, ``f(Q r_hat_H)``, 0 outside the cup (model.md 7.2).
 
@@ -259,6 +269,8 @@ def cup_field_on_head(
         The two grids.
     out : ndarray, shape (n_h, 2(n_h - 1)), optional
         Output buffer, overwritten.
+    plans : SamplingPlans, optional
+        Kept sampling plans of these two grids (the same values, without the angles).
 
     Returns
     -------
@@ -268,6 +280,10 @@ def cup_field_on_head(
     f = np.ascontiguousarray(field_cup, dtype=float)
     _check_shape("cup field", f, cup_grid.shape)
     result = np.empty(head_grid.shape) if out is None else _checked_out(out, head_grid.shape)
+    plan = None if plans is None else plans.cup_plan(q)
+    if plan is not None:  # the same samples from the kept corners and weights
+        apply_cup_plan(f, *plan, result)
+        return result
     args = (f, cup_grid.inclination, cup_grid.dtheta, cup_grid.dphi, _rotation(q), head_grid.r_hat)
     support = _support_cone(f, cup_grid)
     if support is None:
@@ -305,6 +321,7 @@ def head_depth_on_cup(
     cup_grid: CupGrid,
     head_grid: HeadGrid,
     out: FloatArray | None = None,
+    plans: SamplingPlans | None = None,
 ) -> FloatArray:
     """Return the head wear under each cup node, ``d_h(Q^T r_hat)`` (model.md 2), bilinear, periodic.
 
@@ -318,6 +335,8 @@ def head_depth_on_cup(
         The two grids.
     out : ndarray, shape (n, n), optional
         Output buffer, overwritten.
+    plans : SamplingPlans, optional
+        Kept sampling plans of these two grids (the same values, without the angles).
 
     Returns
     -------
@@ -327,6 +346,10 @@ def head_depth_on_cup(
     d = np.ascontiguousarray(head_depth, dtype=float)
     _check_shape("head depth", d, head_grid.shape)
     result = np.empty(cup_grid.shape) if out is None else _checked_out(out, cup_grid.shape)
+    plan = None if plans is None else plans.head_plan(q)
+    if plan is not None:
+        apply_head_plan(d, *plan, result)
+        return result
     q_t = np.ascontiguousarray(_rotation(q).T)
     sample_head_field(d, head_grid.dtheta, head_grid.dphi, q_t, cup_grid.r_hat, result)
     return result
@@ -344,6 +367,8 @@ class CycleWearAccumulator:
         Cup grid, where the rates are given.
     head_grid : HeadGrid
         Head grid, where the head's share is deposited.
+    plans : SamplingPlans, optional
+        Kept sampling plans of the two grids (:mod:`hipwear.wear_sampling`; the same maps).
 
     Attributes
     ----------
@@ -355,9 +380,10 @@ class CycleWearAccumulator:
         Steps added.
     """
 
-    def __init__(self, cup_grid: CupGrid, head_grid: HeadGrid) -> None:
+    def __init__(self, cup_grid: CupGrid, head_grid: HeadGrid, plans: SamplingPlans | None = None) -> None:
         self.cup_grid = cup_grid
         self.head_grid = head_grid
+        self.plans = plans
         self.cup_depth = np.zeros(cup_grid.shape)
         self.head_depth = np.zeros(head_grid.shape)
         self.steps = 0
@@ -388,7 +414,9 @@ class CycleWearAccumulator:
         _check_shape("cup wear rate", rate, self.cup_grid.shape)
         np.multiply(rate, dt, out=self._cup_buffer)
         self.cup_depth += self._cup_buffer
-        cup_field_on_head(self._cup_buffer, q, self.cup_grid, self.head_grid, out=self._head_buffer)
+        cup_field_on_head(
+            self._cup_buffer, q, self.cup_grid, self.head_grid, out=self._head_buffer, plans=self.plans
+        )
         self.head_depth += self._head_buffer
         self.steps += 1
 
@@ -459,9 +487,14 @@ class WearState:
         self.head_depth += interval * head
         self.cycles += int(interval)
 
-    def depth_on_cup(self, q: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
-        """Return the gap opening by wear at the cup nodes, ``d_c + d_h(Q^T r_hat)`` (m), model.md 2."""
-        result = head_depth_on_cup(self.head_depth, q, self.cup_grid, self.head_grid, out=out)
+    def depth_on_cup(
+        self, q: npt.ArrayLike, out: FloatArray | None = None, plans: SamplingPlans | None = None
+    ) -> FloatArray:
+        """Return the gap opening by wear at the cup nodes, ``d_c + d_h(Q^T r_hat)`` (m), model.md 2.
+
+        ``plans``: kept sampling plans of the two grids (:mod:`hipwear.wear_sampling`).
+        """
+        result = head_depth_on_cup(self.head_depth, q, self.cup_grid, self.head_grid, out=out, plans=plans)
         result += self.cup_depth
         return result
 

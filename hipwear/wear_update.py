@@ -55,6 +55,7 @@ from .elasticity import ElasticKernel
 from .errors import ConvergenceError, InvalidParameterError
 from .grid import CupGrid, FloatArray
 from .wear import CycleWearAccumulator, HeadGrid
+from .wear_sampling import SamplingPlans
 
 __all__ = ["CONTACT_PRESSURE", "ImplicitCorrection", "implicit_cycle_wear"]
 
@@ -116,6 +117,7 @@ def implicit_cycle_wear(
     kernel: ElasticKernel,
     cup_grid: CupGrid,
     head_grid: HeadGrid,
+    plans: SamplingPlans | None = None,
 ) -> tuple[FloatArray, FloatArray, ImplicitCorrection]:
     """Return the per-cycle cup and head wear maps of the linearly implicit update (module docstring).
 
@@ -135,6 +137,8 @@ def implicit_cycle_wear(
         The cup grid's kernel (``deformation(p)``: m from Pa; ``self_compliance``: m/Pa).
     cup_grid, head_grid : CupGrid, HeadGrid
         The two grids.
+    plans : SamplingPlans, optional
+        Kept sampling plans of the two grids (:mod:`hipwear.wear_sampling`; the same maps).
 
     Returns
     -------
@@ -181,7 +185,7 @@ def implicit_cycle_wear(
     dp = np.zeros(cup_grid.shape)
     dp[contact] = sum(e[c] * shifts[c] for c in range(3)) - y_w
 
-    acc = CycleWearAccumulator(cup_grid, head_grid)
+    acc = CycleWearAccumulator(cup_grid, head_grid, plans)
     for k, (p, m) in enumerate(zip(p_steps, m_steps, strict=True)):
         corrected = np.where(p > 0.0, m * np.maximum(p + dp, 0.0), 0.0)
         acc.add_step(corrected, q[k], dt)

@@ -158,3 +158,101 @@ def sample_head_field(f, dtheta, dphi, q, r, out):
             out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j0] + s * f[i, j1]) + t * (
                 (1.0 - s) * f[i + 1, j0] + s * f[i + 1, j1]
             )
+
+
+@jit
+def cup_sampling_plan(phi0, dtheta, dphi, n_t, n_p, q, r, index, tt, ss):
+    """Write the plan of :func:`sample_cup_field` (outside 0) for an (n_t, n_p) cup field.
+
+    For each direction k (``r`` flattened in C order): ``index[k]`` the flat lower corner
+    ``i n_p + j`` (-1 outside the cup), ``tt[k], ss[k]`` the local coordinates; the same
+    arithmetic as the sampler's, so :func:`apply_cup_plan` gives its values.
+    """
+    span = dphi * (n_p - 1)
+    cols = r.shape[2]
+    for a in range(r.shape[1]):
+        for b in range(cols):
+            k = a * cols + b
+            th, ph = _rotated_angles(q, r, a, b)
+            ph = ph - phi0
+            ph = ph - _TWO_PI * math.floor(ph / _TWO_PI)
+            if ph > span:
+                if ph >= _TWO_PI - _EDGE:
+                    ph = 0.0
+                elif ph <= span + _EDGE:
+                    ph = span
+                else:
+                    index[k] = -1
+                    tt[k] = 0.0
+                    ss[k] = 0.0
+                    continue
+            fi = th / dtheta
+            i = min(int(fi), n_t - 2)
+            fj = ph / dphi
+            j = min(int(fj), n_p - 2)
+            index[k] = i * n_p + j
+            tt[k] = fi - i
+            ss[k] = fj - j
+
+
+@jit
+def apply_cup_plan(f, index, tt, ss, out):
+    """Write the bilinear samples of the cup field ``f`` by a :func:`cup_sampling_plan` into ``out``."""
+    n_p = f.shape[1]
+    cols = out.shape[1]
+    for k in range(index.size):
+        a = k // cols
+        b = k - a * cols
+        c = index[k]
+        if c < 0:
+            out[a, b] = 0.0
+            continue
+        i = c // n_p
+        j = c - i * n_p
+        t = tt[k]
+        s = ss[k]
+        out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j] + s * f[i, j + 1]) + t * (
+            (1.0 - s) * f[i + 1, j] + s * f[i + 1, j + 1]
+        )
+
+
+@jit
+def head_sampling_plan(dtheta, dphi, n_t, m, q, r, lower, upper, tt, ss):
+    """Write the plan of :func:`sample_head_field` for an (n_t, m) periodic head field.
+
+    ``lower[k], upper[k]``: the flat corners ``i m + j0`` and ``i m + j1`` of direction k (the
+    second theta row is one row on); ``tt, ss`` the local coordinates (the sampler's arithmetic).
+    """
+    cols = r.shape[2]
+    for a in range(r.shape[1]):
+        for b in range(cols):
+            k = a * cols + b
+            th, ph = _rotated_angles(q, r, a, b)
+            if ph < 0.0:
+                ph += _TWO_PI
+            fi = th / dtheta
+            i = min(int(fi), n_t - 2)
+            fj = ph / dphi
+            j = int(fj)
+            lower[k] = i * m + j % m
+            upper[k] = i * m + (j + 1) % m
+            tt[k] = fi - i
+            ss[k] = fj - j
+
+
+@jit
+def apply_head_plan(f, lower, upper, tt, ss, out):
+    """Write the bilinear samples of the head field ``f`` by a :func:`head_sampling_plan` into ``out``."""
+    m = f.shape[1]
+    cols = out.shape[1]
+    for k in range(lower.size):
+        a = k // cols
+        b = k - a * cols
+        i = lower[k] // m
+        j0 = lower[k] - i * m
+        j1 = upper[k] - i * m
+        t = tt[k]
+        s = ss[k]
+        out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j0] + s * f[i, j1]) + t * (
+            (1.0 - s) * f[i + 1, j0] + s * f[i + 1, j1]
+        )
