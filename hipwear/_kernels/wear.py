@@ -51,10 +51,8 @@ def _rotated_angles(q, r, a, b):
 
 
 @jit_inline
-def _cup_sample(f, phi0, dtheta, dphi, span, th, ph, outside):
-    """Return f at the spherical angles (th, ph), or ``outside`` beyond the rim (bilinear)."""
-    n_t = f.shape[0]
-    n_p = f.shape[1]
+def _cup_cell(n_t, n_p, phi0, dtheta, dphi, span, th, ph):
+    """Return (i, j, t, s) of the angles (th, ph) on an (n_t, n_p) cup grid; i = -1 beyond the rim."""
     ph = ph - phi0
     ph = ph - _TWO_PI * math.floor(ph / _TWO_PI)
     if ph > span:
@@ -63,16 +61,41 @@ def _cup_sample(f, phi0, dtheta, dphi, span, th, ph, outside):
         elif ph <= span + _EDGE:
             ph = span
         else:
-            return outside
+            return -1, 0, 0.0, 0.0
     fi = th / dtheta
     i = min(int(fi), n_t - 2)
-    t = fi - i
     fj = ph / dphi
     j = min(int(fj), n_p - 2)
-    s = fj - j
-    return (1.0 - t) * ((1.0 - s) * f[i, j] + s * f[i, j + 1]) + t * (
-        (1.0 - s) * f[i + 1, j] + s * f[i + 1, j + 1]
+    return i, j, fi - i, fj - j
+
+
+@jit_inline
+def _head_cell(n_t, m, dtheta, dphi, th, ph):
+    """Return (i, j0, j1, t, s) of the angles (th, ph) on an (n_t, m) periodic head grid."""
+    if ph < 0.0:
+        ph += _TWO_PI
+    fi = th / dtheta
+    i = min(int(fi), n_t - 2)
+    fj = ph / dphi
+    j = int(fj)
+    return i, j % m, (j + 1) % m, fi - i, fj - j
+
+
+@jit_inline
+def _bilinear(f, i, j0, j1, t, s):
+    """Return the bilinear sum of the module docstring on the corners i, i + 1 and j0, j1."""
+    return (1.0 - t) * ((1.0 - s) * f[i, j0] + s * f[i, j1]) + t * (
+        (1.0 - s) * f[i + 1, j0] + s * f[i + 1, j1]
     )
+
+
+@jit_inline
+def _cup_sample(f, phi0, dtheta, dphi, span, th, ph, outside):
+    """Return f at the spherical angles (th, ph), or ``outside`` beyond the rim (bilinear)."""
+    i, j, t, s = _cup_cell(f.shape[0], f.shape[1], phi0, dtheta, dphi, span, th, ph)
+    if i < 0:
+        return outside
+    return _bilinear(f, i, j, j + 1, t, s)
 
 
 @jit
@@ -145,19 +168,8 @@ def sample_head_field(f, dtheta, dphi, q, r, out):
     for a in range(out.shape[0]):
         for b in range(out.shape[1]):
             th, ph = _rotated_angles(q, r, a, b)
-            if ph < 0.0:
-                ph += _TWO_PI
-            fi = th / dtheta
-            i = min(int(fi), n_t - 2)
-            t = fi - i
-            fj = ph / dphi
-            j = int(fj)
-            s = fj - j
-            j0 = j % m
-            j1 = (j + 1) % m
-            out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j0] + s * f[i, j1]) + t * (
-                (1.0 - s) * f[i + 1, j0] + s * f[i + 1, j1]
-            )
+            i, j0, j1, t, s = _head_cell(n_t, m, dtheta, dphi, th, ph)
+            out[a, b] = _bilinear(f, i, j0, j1, t, s)
 
 
 @jit
@@ -165,8 +177,8 @@ def cup_sampling_plan(phi0, dtheta, dphi, n_t, n_p, q, r, index, tt, ss):
     """Write the plan of :func:`sample_cup_field` (outside 0) for an (n_t, n_p) cup field.
 
     For each direction k (``r`` flattened in C order): ``index[k]`` the flat lower corner
-    ``i n_p + j`` (-1 outside the cup), ``tt[k], ss[k]`` the local coordinates; the same
-    arithmetic as the sampler's, so :func:`apply_cup_plan` gives its values.
+    ``i n_p + j`` (-1 outside the cup), ``tt[k], ss[k]`` the local coordinates (the sampler's
+    :func:`_cup_cell`), so :func:`apply_cup_plan` gives its values.
     """
     span = dphi * (n_p - 1)
     cols = r.shape[2]
@@ -174,25 +186,10 @@ def cup_sampling_plan(phi0, dtheta, dphi, n_t, n_p, q, r, index, tt, ss):
         for b in range(cols):
             k = a * cols + b
             th, ph = _rotated_angles(q, r, a, b)
-            ph = ph - phi0
-            ph = ph - _TWO_PI * math.floor(ph / _TWO_PI)
-            if ph > span:
-                if ph >= _TWO_PI - _EDGE:
-                    ph = 0.0
-                elif ph <= span + _EDGE:
-                    ph = span
-                else:
-                    index[k] = -1
-                    tt[k] = 0.0
-                    ss[k] = 0.0
-                    continue
-            fi = th / dtheta
-            i = min(int(fi), n_t - 2)
-            fj = ph / dphi
-            j = min(int(fj), n_p - 2)
-            index[k] = i * n_p + j
-            tt[k] = fi - i
-            ss[k] = fj - j
+            i, j, t, s = _cup_cell(n_t, n_p, phi0, dtheta, dphi, span, th, ph)
+            index[k] = -1 if i < 0 else i * n_p + j
+            tt[k] = t
+            ss[k] = s
 
 
 @jit
@@ -209,11 +206,7 @@ def apply_cup_plan(f, index, tt, ss, out):
             continue
         i = c // n_p
         j = c - i * n_p
-        t = tt[k]
-        s = ss[k]
-        out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j] + s * f[i, j + 1]) + t * (
-            (1.0 - s) * f[i + 1, j] + s * f[i + 1, j + 1]
-        )
+        out[a, b] = _bilinear(f, i, j, j + 1, tt[k], ss[k])
 
 
 @jit
@@ -221,23 +214,19 @@ def head_sampling_plan(dtheta, dphi, n_t, m, q, r, lower, upper, tt, ss):
     """Write the plan of :func:`sample_head_field` for an (n_t, m) periodic head field.
 
     ``lower[k], upper[k]``: the flat corners ``i m + j0`` and ``i m + j1`` of direction k (the
-    second theta row is one row on); ``tt, ss`` the local coordinates (the sampler's arithmetic).
+    second theta row is one row on); ``tt, ss`` the local coordinates (the sampler's
+    :func:`_head_cell`).
     """
     cols = r.shape[2]
     for a in range(r.shape[1]):
         for b in range(cols):
             k = a * cols + b
             th, ph = _rotated_angles(q, r, a, b)
-            if ph < 0.0:
-                ph += _TWO_PI
-            fi = th / dtheta
-            i = min(int(fi), n_t - 2)
-            fj = ph / dphi
-            j = int(fj)
-            lower[k] = i * m + j % m
-            upper[k] = i * m + (j + 1) % m
-            tt[k] = fi - i
-            ss[k] = fj - j
+            i, j0, j1, t, s = _head_cell(n_t, m, dtheta, dphi, th, ph)
+            lower[k] = i * m + j0
+            upper[k] = i * m + j1
+            tt[k] = t
+            ss[k] = s
 
 
 @jit
@@ -249,10 +238,4 @@ def apply_head_plan(f, lower, upper, tt, ss, out):
         a = k // cols
         b = k - a * cols
         i = lower[k] // m
-        j0 = lower[k] - i * m
-        j1 = upper[k] - i * m
-        t = tt[k]
-        s = ss[k]
-        out[a, b] = (1.0 - t) * ((1.0 - s) * f[i, j0] + s * f[i, j1]) + t * (
-            (1.0 - s) * f[i + 1, j0] + s * f[i + 1, j1]
-        )
+        out[a, b] = _bilinear(f, i, lower[k] - i * m, upper[k] - i * m, tt[k], ss[k])
