@@ -47,9 +47,9 @@ class SchurPreconditioner:
         Which window nodes are cavitated.
     dense : ndarray (number of non-cavitated window nodes, window.size), or a future of one
         Elastic block of the non-cavitated window rows over all window columns (float32 where
-        the complement is factorised in single precision, :meth:`factorised_in_single`); a future
-        (:func:`hipwear._parallel.start`: computed on the helper thread) is waited for only
-        after the sparse part is factorised.
+        the complement is factorised in single precision, :meth:`factorised_in_single`); or a
+        future of one (:func:`hipwear._parallel.start_shared`: computed on the helper thread,
+        the rest here), waited for only after the sparse part is factorised.
     cavitated_all : ndarray of int
         Reduced indices of all cavitated nodes (identity rows of ``jac``).
     m : int
