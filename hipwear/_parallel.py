@@ -1,7 +1,8 @@
 """Two independent halves of a computation on the machine's two cores.
 
-Used by the dense-window preconditioner's build (:func:`start_shared`: its dense elastic block beside
-the sparse factorisation, :mod:`hipwear.ehl`), the FAS multigrid's sweeps and band sweeps
+Used by the dense-window preconditioner's build (:func:`start_shared`: its dense elastic block,
+shared by both threads; then :func:`start`: the far field's sparse factorisation beside the window's
+LU, :mod:`hipwear.schur`), the FAS multigrid's sweeps and band sweeps
 (:mod:`hipwear.multigrid`), the deformation FFT from 257 nodes
 (:class:`hipwear.elasticity.ElasticKernel`) and the row-scaling diagonal from 257 nodes
 (:class:`hipwear.reynolds.ReynoldsOperator`).
@@ -29,7 +30,7 @@ from typing import Any
 
 from .errors import InvalidParameterError
 
-__all__ = ["run_pair", "start_shared", "thread_count"]
+__all__ = ["run_pair", "start", "start_shared", "thread_count"]
 
 _POOL: ThreadPoolExecutor | None = None
 _LOCK = threading.Lock()
@@ -90,7 +91,7 @@ def run_pair(func: Callable[..., Any], first: tuple[Any, ...], second: tuple[Any
 
 
 class _Done:
-    """The outcome of tasks already run (:func:`start_shared` on one thread): the value or the error."""
+    """Work already done (:func:`start` or :func:`start_shared` on one thread): its value or its error."""
 
     def __init__(self, value: Any = None, error: BaseException | None = None) -> None:
         self._value, self._error = value, error
@@ -99,6 +100,22 @@ class _Done:
         if self._error is not None:
             raise self._error
         return self._value
+
+
+def start(func: Callable[..., Any], *args: Any) -> Any:
+    """Start ``func(*args)`` on the helper thread; return an object whose ``result()`` waits for it.
+
+    The helper takes it after the work queued before it (a :func:`start_shared` caller's tasks).
+    With one thread (``HIPWEAR_THREADS=1``, one core) the call is made here at once.  Either way
+    ``result()`` returns its value or raises its exception; the caller must not touch what
+    ``func`` writes before then.
+    """
+    if thread_count() < 2:
+        try:
+            return _Done(func(*args))
+        except Exception as exc:  # raised by result(), as from the helper thread
+            return _Done(error=exc)
+    return _pool().submit(func, *args)
 
 
 class _SharedTasks:

@@ -3,7 +3,11 @@
 The dense-window preconditioner of :mod:`hipwear.newton` (and, without a window, the
 semi-system one) is :class:`SchurPreconditioner`: cavitated (identity) rows eliminated first,
 the far field by sparse Cholesky (:mod:`hipwear.cholesky`) or SuperLU, the window's dense Schur
-complement by LAPACK's LU.
+complement by a block LU: LAPACK's LU of its window block (for a large window computed while the
+helper thread factorises the far field; both release the GIL), then the 3x3 complement of the
+eccentricity unknowns, which alone take the far field's coupling (session 21; 129 nodes, one wear
+update with the far field always on the helper: the build 80.8 ms on average, the window LU
+38.5 ms and the far field 39.8 ms of it, 21.8 ms of those two side by side).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import scipy.sparse.linalg as spl
 
 from ._kernels.blocks import split_blocks
 from ._kernels.schur_solve import far_field_solve
+from ._parallel import start
 from ._sparse import csr
 from .cholesky import ScaledSymmetricSolver
 from .grid import FloatArray
@@ -24,6 +29,13 @@ from .grid import FloatArray
 __all__ = ["SchurPreconditioner"]
 
 _SINGLE_SCHUR_ABOVE = 200  # larger Schur complements are factorised in single precision
+# window unknowns above which the far field is factorised on the helper thread beside the window's
+# LU (an LU of 600 unknowns in single precision: about 9 ms); below it the helper computes the
+# dense block while the far field is factorised here, as the smaller LU would not repay the
+# handover (session 21, in-process A/B pairs against the single LU, Head 28: 65 nodes, updates 2-9,
+# -4.3 % with the far field always here, +4 to +8 % with it always on the helper; 129 nodes,
+# updates 2-4, -5.8 % with this threshold)
+_FAR_ON_HELPER_ABOVE = 600
 
 
 class SchurPreconditioner:
@@ -35,7 +47,12 @@ class SchurPreconditioner:
     window rows, ``dense_zc``) move to the right-hand side.  The remaining unknowns split into the
     sparse part ``f`` (non-cavitated nodes outside the window), factorised by sparse Cholesky
     (``far_field``) or else sparse LU, and the dense Schur complement on ``z`` (the fluid and
-    floor nodes of the window, and the eccentricity).
+    floor nodes of the window, and the eccentricity).  That complement is solved by blocks: the
+    window block A11 by LAPACK's LU (partial pivoting within it), the eccentricity rows and
+    columns by their 3x3 complement A22 - A21 A11^-1 A12 (model.md 11 item 3: the load balance's
+    unknowns).  Without ``exact_border`` only the eccentricity columns take the far field's
+    coupling, so a large A11 is factorised here while the far field is factorised on the helper
+    thread; with it, A11 waits for the far field.
 
     Parameters
     ----------
@@ -49,7 +66,8 @@ class SchurPreconditioner:
         Elastic block of the non-cavitated window rows over all window columns (float32 where
         the complement is factorised in single precision, :meth:`factorised_in_single`); or a
         future of one (:func:`hipwear._parallel.start_shared`: computed on the helper thread,
-        the rest here), waited for only after the sparse part is factorised.
+        the rest here), whose remaining tasks this thread takes once the far field's factorisation
+        is queued behind them.
     cavitated_all : ndarray of int
         Reduced indices of all cavitated nodes (identity rows of ``jac``).
     m : int
@@ -97,22 +115,6 @@ class SchurPreconditioner:
         self.a_fc = _csr(fc, (f.size, c.size))
         self.a_zc = _csr(zc, (z.size, c.size))
         a_zf = _csr(zf, (z.size, f.size))
-        self.lu_ff: Any = None
-        if far_field is not None:
-            row_scale, rank = far_field
-            try:
-                self.lu_ff = ScaledSymmetricSolver(ff[0], ff[1], ff[2], row_scale[f], rank[f])
-            except np.linalg.LinAlgError:  # not symmetric positive definite after all: LU
-                self.lu_ff = None
-        if self.lu_ff is None:
-            # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
-            # structure (fewer fill-ins and a faster factorisation than COLAMD)
-            self.lu_ff = spl.splu(
-                sp.csc_matrix((ff[2], (ff[0], ff[1])), shape=(f.size, f.size)),
-                permc_spec="MMD_AT_PLUS_A",
-                diag_pivot_thresh=0.1,
-                options={"SymmetricMode": True},
-            )
         present = np.zeros(z.size, dtype=bool)
         present[fz[1]] = True
         nz_cols = np.flatnonzero(present)  # the window columns the far field couples to, ascending
@@ -121,12 +123,15 @@ class SchurPreconditioner:
             # them): one RHS per border node would cost more than the rest of the build
             nz_cols = nz_cols[nz_cols >= n_w]
         self.nz_cols = nz_cols
-        y = np.zeros((f.size, 0))
-        if nz_cols.size:
-            y = self.lu_ff.solve(_dense_columns(fz, f.size, nz_cols))
-        self.y = y
+        # the far field's factorisation and its solves for the coupled columns: for a large window
+        # on the helper thread (queued behind the dense block's tasks) while the window's LU is
+        # computed here, else here while the helper computes the dense block
+        far_rows = None if far_field is None else (far_field[0][f], far_field[1][f])
+        far_args = (ff, fz, f.size, nz_cols, far_rows)
+        far_job = start(_far_field_part, *far_args) if n_w > _FAR_ON_HELPER_ABOVE else None
+        far: Any = _far_field_part(*far_args) if far_job is None else None  # (solver, y) here
         if not isinstance(dense, np.ndarray):
-            dense = dense.result()  # computed on the helper thread meanwhile
+            dense = dense.result()  # its tasks shared with the helper thread
         if dense_split:
             dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:], dtype=float)
         else:
@@ -135,17 +140,48 @@ class SchurPreconditioner:
         # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
         # accuracy)
         self.single = self.factorised_in_single(n_w)
-        schur = np.empty((z.size, z.size), dtype=np.float32 if self.single else float)
-        schur[:n_w, :n_w] = dense_keep
-        schur[:n_w, n_w:] = 0.0
-        schur[n_w:] = 0.0
-        zz_rows, zz_cols, zz_vals = zz
-        schur[zz_rows, zz_cols] += zz_vals  # positions are unique (duplicates summed)
-        if nz_cols.size:
-            schur[:, nz_cols] -= a_zf @ y
+        # the complement by blocks: A11 (the window nodes) and the eccentricity's rows and columns
+        # (the border: A12 and A22 in ``border``, A21 in ``a_21``, double precision); A11 is kept
+        # C-ordered and LAPACK factorises its transpose in place (no Fortran-order copy: 8-10 ms
+        # of a 1330-node window at 129 nodes)
+        a_11 = np.array(dense_keep, dtype=np.float32 if self.single else float)
+        border = np.zeros((z.size, z.size - n_w))
+        a_21 = np.zeros((z.size - n_w, n_w))
+        zz_rows, zz_cols, zz_vals = zz  # positions are unique (duplicates summed)
+        in_11 = (zz_rows < n_w) & (zz_cols < n_w)
+        a_11[zz_rows[in_11], zz_cols[in_11]] += zz_vals[in_11]
+        right = zz_cols >= n_w
+        border[zz_rows[right], zz_cols[right] - n_w] = zz_vals[right]
+        below = (zz_rows >= n_w) & ~right
+        a_21[zz_rows[below] - n_w, zz_cols[below]] = zz_vals[below]
+        exact = bool(np.any(nz_cols < n_w))  # the exact border: the window block needs the far field
+        if exact:
+            self.lu_ff, self.y = far if far_job is None else far_job.result()
+            w_cols = nz_cols < n_w
+            change = a_zf @ self.y[:, w_cols]
+            a_11[:, nz_cols[w_cols]] -= change[:n_w].astype(a_11.dtype)
+            a_21[:, nz_cols[w_cols]] -= change[n_w:]
         self.a_zf = a_zf
         self.n_w = n_w
-        self.lu_s = sla.lu_factor(schur, check_finite=False, overwrite_a=True)
+        # A11 by LAPACK here while the far field is factorised on the helper thread, then the 3x3
+        # complement S = A22 - A21 A11^-1 A12, whose columns take the far field's correction
+        self.lu_11 = sla.lu_factor(a_11.T, check_finite=False, overwrite_a=True) if n_w else None
+        if not exact:
+            self.lu_ff, self.y = far if far_job is None else far_job.result()
+        if np.any(nz_cols >= n_w):
+            x_cols = nz_cols >= n_w
+            border[:, nz_cols[x_cols] - n_w] -= a_zf @ self.y[:, x_cols]
+        self.a_21 = a_21
+        self.g = self._solve_11(border[:n_w]) if n_w else np.zeros((0, z.size - n_w))
+        # the 3x3 complement's inverse, explicitly (one small product per solve)
+        self.s_inv = np.linalg.inv(border[n_w:] - a_21 @ self.g)
+
+    def _solve_11(self, rhs: FloatArray) -> FloatArray:
+        """Return A11^-1 rhs (the window block; in single precision where it was factorised so)."""
+        if self.single:
+            out = sla.lu_solve(self.lu_11, rhs.astype(np.float32), trans=1, check_finite=False)
+            return np.asarray(out, dtype=float)
+        return np.asarray(sla.lu_solve(self.lu_11, rhs, trans=1, check_finite=False))
 
     @staticmethod
     def factorised_in_single(window_unknowns: int) -> bool:
@@ -155,7 +191,9 @@ class SchurPreconditioner:
     @property
     def nbytes(self) -> int:
         """Approximate memory held by the factorisations and the stored blocks (bytes)."""
-        total = self.lu_s[0].nbytes + self.lu_s[1].nbytes + self.y.nbytes + self.dense_zc.nbytes
+        total = self.y.nbytes + self.dense_zc.nbytes + self.a_21.nbytes + self.g.nbytes + self.s_inv.nbytes
+        if self.lu_11 is not None:
+            total += self.lu_11[0].nbytes + self.lu_11[1].nbytes
         if isinstance(self.lu_ff, ScaledSymmetricSolver):
             total += self.lu_ff.nbytes
         else:
@@ -202,10 +240,15 @@ class SchurPreconditioner:
             rhs = b[self.z] - self.a_zc @ xc - self.a_zf @ yf
         if self.cav_cols.size:
             rhs[: self.n_w] -= self.dense_zc @ b[self.cav_cols]
-        if self.single:
-            zz = sla.lu_solve(self.lu_s, rhs.astype(np.float32), check_finite=False).astype(float)
+        n_w = self.n_w
+        zz = np.empty(self.z.size)
+        if n_w:
+            w = self._solve_11(rhs[:n_w])
+            x_2 = self.s_inv @ (rhs[n_w:] - self.a_21 @ w)
+            np.subtract(w, self.g @ x_2, out=zz[:n_w])
         else:
-            zz = sla.lu_solve(self.lu_s, rhs, check_finite=False)
+            x_2 = self.s_inv @ rhs
+        zz[n_w:] = x_2
         xf = yf - self.y @ zz[self.nz_cols] if self.nz_cols.size else yf
         out = np.empty_like(b)
         out[self.c] = xc
@@ -215,6 +258,35 @@ class SchurPreconditioner:
 
 
 _Block = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _far_field_part(
+    ff: _Block, fz: _Block, n_f: int, nz_cols: np.ndarray, far_field: tuple[FloatArray, np.ndarray] | None
+) -> tuple[Any, FloatArray]:
+    """Return the far field's factorisation and its solves for the coupled window columns ``nz_cols``.
+
+    Sparse Cholesky (:class:`~hipwear.cholesky.ScaledSymmetricSolver`) where ``far_field`` gives
+    the row scale and elimination rank of a symmetric positive definite block (its positions
+    are those of the far-field nodes), else, or where a pivot is not positive, SuperLU.
+    """
+    solver: Any = None
+    if far_field is not None:
+        row_scale, rank = far_field
+        try:
+            solver = ScaledSymmetricSolver(ff[0], ff[1], ff[2], row_scale, rank)
+        except np.linalg.LinAlgError:  # not symmetric positive definite after all: LU
+            solver = None
+    if solver is None:
+        # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
+        # structure (fewer fill-ins and a faster factorisation than COLAMD)
+        solver = spl.splu(
+            sp.csc_matrix((ff[2], (ff[0], ff[1])), shape=(n_f, n_f)),
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.1,
+            options={"SymmetricMode": True},
+        )
+    y = solver.solve(_dense_columns(fz, n_f, nz_cols)) if nz_cols.size else np.zeros((n_f, 0))
+    return solver, y
 
 
 def _split_blocks(

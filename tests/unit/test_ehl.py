@@ -143,6 +143,52 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     np.testing.assert_allclose(same.solve(b), precond.solve(b), rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_without_exact_borders_the_preconditioner_inverts_the_matrix_less_its_border_couplings(
+    monkeypatch: pytest.MonkeyPatch, threads: str
+) -> None:
+    """The solver's choice (``exact_border=False``): the window's LU (here, beside the far field's
+    factorisation on the helper thread) and the 3x3 eccentricity complement give the exact
+    inverse of the matrix whose far-field rows do not couple to the window's columns; the
+    eccentricity columns keep their far-field couplings.  The far field factorised here (a small
+    window) and on the helper, one thread and two: the same bits."""
+    import scipy.sparse as sp
+
+    import hipwear.schur as schur
+    from hipwear.schur import SchurPreconditioner
+
+    monkeypatch.setenv("HIPWEAR_THREADS", threads)
+    monkeypatch.setattr(schur, "_FAR_ON_HELPER_ABOVE", 0)  # this small window's far field: helper
+    rng = np.random.default_rng(12)
+    m = 80
+    local = sp.random(m + 3, m + 3, density=0.08, random_state=13, format="lil")
+    local.setdiag(10.0 + rng.random(m + 3))
+    for x in range(m, m + 3):  # the eccentricity columns reach the far field
+        local[rng.choice(m, 12, replace=False), x] = rng.normal(size=12)
+    window = np.array([5, 9, 10, 18, 26, 39, 45, 53, 60], dtype=np.int64)
+    cavitated = np.zeros(window.size, dtype=bool)
+    cavitated[[3, 7]] = True
+    cavitated_all = np.sort(np.concatenate([window[cavitated], [1, 14, 70]]))
+    for node in cavitated_all:
+        local[node, :] = 0.0
+        local[node, node] = 1.0
+    jac = sp.csr_matrix(local)
+    dense = rng.random((int((~cavitated).sum()), window.size))
+    full = jac.toarray()
+    full[np.ix_(window[~cavitated], window)] += dense
+    far = np.setdiff1d(np.arange(m + 3), np.concatenate([window, cavitated_all, np.arange(m, m + 3)]))
+    assert np.any(full[np.ix_(far, window[~cavitated])])  # there are border couplings to drop
+    full[np.ix_(far, window[~cavitated])] = 0.0
+    precond = SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=False)
+    assert precond.nz_cols.size == 3
+    b = rng.random(m + 3)
+    np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
+    monkeypatch.setenv("HIPWEAR_THREADS", "1" if threads == "2" else "2")
+    monkeypatch.setattr(schur, "_FAR_ON_HELPER_ABOVE", 10**6)  # now here
+    other = SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=False)
+    np.testing.assert_array_equal(other.solve(b), precond.solve(b))
+
+
 def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     """With a far field of the Reynolds form (-diag(s) times a symmetric positive definite block),
     the Cholesky path of the preconditioner inverts the same matrix as the sparse LU path."""

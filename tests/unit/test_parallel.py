@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hipwear._parallel import run_pair, start_shared, thread_count
+from hipwear._parallel import run_pair, start, start_shared, thread_count
 from hipwear.ehl import SteadyProblem, _coarse_solution, _prolong
 from hipwear.errors import InvalidParameterError
 from hipwear.multigrid import FASMultigrid
@@ -78,6 +78,21 @@ def _pair_in_child() -> list[float]:
     out = np.zeros(4)
     run_pair(out.__setitem__, (0, 1.0), (3, 2.0))
     return out.tolist()
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_start_returns_the_result_and_raises_its_error(monkeypatch: pytest.MonkeyPatch, threads: str) -> None:
+    monkeypatch.setenv("HIPWEAR_THREADS", threads)
+
+    def square(x: np.ndarray) -> np.ndarray:
+        if np.any(x < 0):
+            raise ValueError("negative")
+        return x * x
+
+    np.testing.assert_array_equal(start(square, np.arange(3.0)).result(), [0.0, 1.0, 4.0])
+    pending = start(square, -np.ones(2))  # the error comes with the result, on either path
+    with pytest.raises(ValueError, match="negative"):
+        pending.result()
 
 
 @pytest.mark.parametrize("threads", ["1", "2"])
