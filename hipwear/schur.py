@@ -163,8 +163,8 @@ class SchurPreconditioner:
             a_21[:, nz_cols[w_cols]] -= change[n_w:]
         self.a_zf = a_zf
         self.n_w = n_w
-        # A11 by LAPACK here while the far field is factorised on the helper thread, then the 3x3
-        # complement S = A22 - A21 A11^-1 A12, whose columns take the far field's correction
+        # A11 by LAPACK here (for a large window while the far field is factorised on the helper
+        # thread), then the 3x3 complement S = A22 - A21 A11^-1 A12, after the far field's correction
         self.lu_11 = sla.lu_factor(a_11.T, check_finite=False, overwrite_a=True) if n_w else None
         if not exact:
             self.lu_ff, self.y = far if far_job is None else far_job.result()

@@ -108,6 +108,22 @@ def test_warm_start_from_the_same_solution_needs_at_most_two_iterations() -> Non
     assert again.h_central_m == pytest.approx(first.h_central_m, rel=1e-6)
 
 
+def _window_system(local, window, cavitated, cavitated_all, rng):
+    """Return (jac, dense, full) of a Schur-preconditioner test: ``local`` (lil) with identity rows
+    at the cavitated nodes, a random dense block of the non-cavitated window rows over the window
+    columns, and the full matrix the two make."""
+    import scipy.sparse as sp
+
+    for node in cavitated_all:
+        local[node, :] = 0.0
+        local[node, node] = 1.0
+    jac = sp.csr_matrix(local)
+    dense = rng.random((int((~cavitated).sum()), window.size))
+    full = jac.toarray()
+    full[np.ix_(window[~cavitated], window)] += dense
+    return jac, dense, full
+
+
 def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     """With exact borders the preconditioner inverts the local Jacobian plus the dense window block;
     cavitated rows (inside and outside the window) are identity rows, eliminated first, and their
@@ -125,13 +141,7 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     cavitated[[1, 5, 8]] = True
     outside = np.array([0, 11, 12, 33, 57], dtype=np.int64)  # cavitated nodes outside the window
     cavitated_all = np.sort(np.concatenate([window[cavitated], outside]))
-    for node in cavitated_all:  # identity rows
-        local[node, :] = 0.0
-        local[node, node] = 1.0
-    jac = sp.csr_matrix(local)
-    dense = rng.random((int((~cavitated).sum()), window.size))
-    full = jac.toarray()
-    full[np.ix_(window[~cavitated], window)] += dense
+    jac, dense, full = _window_system(local, window, cavitated, cavitated_all, rng)
     precond = SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
     b = rng.random(m + 3)
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
@@ -169,13 +179,7 @@ def test_without_exact_borders_the_preconditioner_inverts_the_matrix_less_its_bo
     cavitated = np.zeros(window.size, dtype=bool)
     cavitated[[3, 7]] = True
     cavitated_all = np.sort(np.concatenate([window[cavitated], [1, 14, 70]]))
-    for node in cavitated_all:
-        local[node, :] = 0.0
-        local[node, node] = 1.0
-    jac = sp.csr_matrix(local)
-    dense = rng.random((int((~cavitated).sum()), window.size))
-    full = jac.toarray()
-    full[np.ix_(window[~cavitated], window)] += dense
+    jac, dense, full = _window_system(local, window, cavitated, cavitated_all, rng)
     far = np.setdiff1d(np.arange(m + 3), np.concatenate([window, cavitated_all, np.arange(m, m + 3)]))
     assert np.any(full[np.ix_(far, window[~cavitated])])  # there are border couplings to drop
     full[np.ix_(far, window[~cavitated])] = 0.0
@@ -204,9 +208,6 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     cavitated = np.zeros(window.size, dtype=bool)
     cavitated[[2, 6]] = True
     cavitated_all = np.sort(np.concatenate([window[cavitated], [0, 13, 58]]))
-    for node in cavitated_all:
-        local[node, :] = 0.0
-        local[node, node] = 1.0
     far = np.setdiff1d(np.arange(m), np.concatenate([window, cavitated_all]))
     g = rng.normal(size=(far.size, far.size)) * (rng.random((far.size, far.size)) < 0.1)
     spd = g @ g.T + np.eye(far.size)
@@ -215,10 +216,7 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     block = -scale[far][:, None] * spd
     for a, row in enumerate(far):
         local[row, far] = block[a]
-    jac = sp.csr_matrix(local)
-    dense = rng.random((int((~cavitated).sum()), window.size))
-    full = jac.toarray()
-    full[np.ix_(window[~cavitated], window)] += dense
+    jac, dense, full = _window_system(local, window, cavitated, cavitated_all, rng)
     rank = rng.permutation(m + 3)
     args = (jac, window, cavitated, dense, cavitated_all, m)
     with_chol = SchurPreconditioner(*args, exact_border=True, far_field=(scale, rank))
