@@ -154,23 +154,28 @@ class SchurPreconditioner:
         border[zz_rows[right], zz_cols[right] - n_w] = zz_vals[right]
         below = (zz_rows >= n_w) & ~right
         a_21[zz_rows[below] - n_w, zz_cols[below]] = zz_vals[below]
-        exact = bool(np.any(nz_cols < n_w))  # the exact border: the window block needs the far field
-        if exact:
-            self.lu_ff, self.y = far if far_job is None else far_job.result()
-            w_cols = nz_cols < n_w
-            change = a_zf @ self.y[:, w_cols]
-            a_11[:, nz_cols[w_cols]] -= change[:n_w].astype(a_11.dtype)
-            a_21[:, nz_cols[w_cols]] -= change[n_w:]
         self.a_zf = a_zf
         self.n_w = n_w
+
+        def take_far_field() -> None:
+            # the far field's factorisation, and its coupling -A_zf A_ff^-1 A_fz subtracted from
+            # the complement's coupled columns (window columns only with exact borders)
+            self.lu_ff, self.y = far if far_job is None else far_job.result()
+            change = a_zf @ self.y
+            in_window = nz_cols < n_w
+            if np.any(in_window):
+                a_11[:, nz_cols[in_window]] -= change[:n_w, in_window].astype(a_11.dtype)
+                a_21[:, nz_cols[in_window]] -= change[n_w:, in_window]
+            border[:, nz_cols[~in_window] - n_w] -= change[:, ~in_window]
+
+        exact = bool(np.any(nz_cols < n_w))  # the exact border: the window block needs the far field
+        if exact:
+            take_far_field()
         # A11 by LAPACK here (for a large window while the far field is factorised on the helper
         # thread), then the 3x3 complement S = A22 - A21 A11^-1 A12, after the far field's correction
         self.lu_11 = sla.lu_factor(a_11.T, check_finite=False, overwrite_a=True) if n_w else None
         if not exact:
-            self.lu_ff, self.y = far if far_job is None else far_job.result()
-        if np.any(nz_cols >= n_w):
-            x_cols = nz_cols >= n_w
-            border[:, nz_cols[x_cols] - n_w] -= a_zf @ self.y[:, x_cols]
+            take_far_field()
         self.a_21 = a_21
         self.g = self._solve_11(border[:n_w]) if n_w else np.zeros((0, z.size - n_w))
         # the 3x3 complement's inverse, explicitly (one small product per solve)
