@@ -14,7 +14,10 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
 * over (``cycle``, ``step``): ``h_min``, ``h_central`` (nm), ``p_max`` (MPa), ``load_error``,
   ``floor_fraction``, ``iterations``, and ``eccentricity`` (um, with ``component``);
 * ``restart_*``: the state the next update starts from, in SI units and full precision, so
-  that ``--resume`` repeats an uninterrupted run exactly; ``gait_table``: the gait profile used;
+  that ``--resume`` repeats an uninterrupted run exactly (``restart_prior_*``, from the second
+  update on: what the extrapolated warm start reads of the update before,
+  :meth:`hipwear.simulation.Simulation.warm_start`; a file without them resumes with the
+  plain warm start for one update); ``gait_table``: the gait profile used;
 * attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
   ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
 
@@ -43,7 +46,7 @@ from .errors import InvalidParameterError, ResultsFileError
 from .gait import GaitProfile
 from .grid import FloatArray
 from .params import HipParams
-from .simulation import CycleWear, RestartState, Simulation, Snapshot
+from .simulation import CycleWear, PriorCycle, RestartState, Simulation, Snapshot
 from .wear_params import RunSettings, WearLaw
 
 __all__ = [
@@ -196,6 +199,24 @@ def _restart_vars(sim: Simulation) -> dict[str, xr.Variable]:
         "restart_cycle_volume": xr.Variable((), restart.cycle_volume_m3, {"units": "m^3"}),
         "restart_depth_cup": xr.Variable(("theta", "phi"), sim.state.cup_depth, {"units": "m"}),
         "restart_depth_head": xr.Variable(("theta_head", "phi_head"), sim.state.head_depth, {"units": "m"}),
+    } | _prior_vars(restart.prior)
+
+
+def _prior_vars(prior: PriorCycle | None) -> dict[str, xr.Variable]:
+    """Return the variables of the extrapolated warm start's earlier cycle (:class:`PriorCycle`), if any."""
+    if prior is None:
+        return {}
+    doc = "restart state (SI, full precision), the periodic cycle of the update before: "
+    return {
+        "restart_prior_pressure": xr.Variable(
+            ("step", "theta", "phi"), prior.pressure, {"units": "Pa", "long_name": doc + "p"}
+        ),
+        "restart_prior_eccentricity": xr.Variable(
+            ("step", "component"), prior.eccentricity_m, {"units": "m", "long_name": doc + "e"}
+        ),
+        "restart_prior_start_film": xr.Variable(
+            ("theta", "phi"), prior.start_film, {"units": "m", "long_name": doc + "h at the start step"}
+        ),
     }
 
 
@@ -408,7 +429,14 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
         for k in range(ds.sizes["step"])
     )
     record = CycleRecord.from_steps(0, sim.solver.times, list(steps))
-    restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values))
+    prior = None
+    if "restart_prior_pressure" in ds:
+        prior = PriorCycle(
+            pressure=ds["restart_prior_pressure"].values,
+            eccentricity_m=ds["restart_prior_eccentricity"].values,
+            start_film=ds["restart_prior_start_film"].values,
+        )
+    restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values), prior)
     sim.restore(
         _history(ds),
         ds["restart_depth_cup"].values,

@@ -15,7 +15,13 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    early update still differs from the second by ~10 % step-wise, the second from the third by
    < 0.1 %; with the start-state rule early updates take 2 cycles, 3 before it.  Carrying the
    films over with the new wear gap added, or re-seating the head guess by it, made that worse
-   and was dropped.);
+   and was dropped.)  From the third update on, the warm starts and the film the march starts
+   from are the last two updates' periodic cycles extrapolated linearly in the cycles worn
+   (:meth:`Simulation.warm_start`): off by the second difference where the old cycle is off by
+   the first, so that once the wear slows the first cycle reproduces its own start and is
+   accepted alone (Head 28, 65 nodes, 15 MC: 123 of 150 updates in one cycle against 19
+   without, 177 cycles against 281, 566.8 s against 792.7 s; the cup volume 1.5e-4 lower,
+   inside what the 1 % periodicity tolerance allows: see the README);
    the first of these cycles settles the start-up transient of the changed gap and is solved to
    the looser ``CycleSolver.settling_tolerance`` (1e-5);
 2. the wear of that periodic cycle is accumulated per time step on the cup grid and, through
@@ -50,13 +56,13 @@ import logging
 import math
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult
-from .ehl import MEMORY_GRID_LIMIT, SteadyResult
+from .ehl import MEMORY_GRID_LIMIT, SteadyResult, admissible_pressure
 from .errors import ConvergenceError, InvalidParameterError, SimulationError
 from .gait import GaitProfile, load_profile
 from .grid import CupGrid, FloatArray, set_frozen
@@ -67,7 +73,7 @@ from .wear_params import RunSettings, WearLaw
 from .wear_sampling import SAMPLING_BUDGET_MB, SamplingPlans
 from .wear_update import implicit_cycle_wear
 
-__all__ = ["CycleWear", "Simulation", "Snapshot"]
+__all__ = ["CycleWear", "PriorCycle", "RestartState", "Simulation", "Snapshot"]
 
 StepCallback = Callable[[int, int, SteadyResult], None]
 
@@ -169,11 +175,43 @@ class RestartState:
         Its record (the reference of the next periodicity test).
     cycle_volume_m3 : float
         Its cup wear per cycle, as measured for the wear periodicity test (m^3).
+    prior : PriorCycle or None
+        What the extrapolated warm start of the next update needs of the periodic cycle of the
+        update before (:meth:`Simulation.warm_start`); None when there was none (the first update).
     """
 
     steps: tuple[SteadyResult, ...]
     record: CycleRecord
     cycle_volume_m3: float
+    prior: PriorCycle | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class PriorCycle:
+    """The periodic cycle of the update before the restart cycle's, as far as warm starts read it (SI).
+
+    Attributes
+    ----------
+    pressure : ndarray, shape (n_steps, n, n)
+        Pressure of each step (Pa).
+    eccentricity_m : ndarray, shape (n_steps, 3)
+        Eccentricity of each step (m).
+    start_film : ndarray, shape (n, n)
+        Film (m) of the step the march starts from (``CycleSolver.warm_start_step - 1``).
+    """
+
+    pressure: FloatArray = field(repr=False)
+    eccentricity_m: FloatArray
+    start_film: FloatArray = field(repr=False)
+
+    @classmethod
+    def of(cls, steps: tuple[SteadyResult, ...], start_step: int) -> PriorCycle:
+        """Return the part of the periodic cycle ``steps`` that :meth:`Simulation.warm_start` reads."""
+        return cls(
+            pressure=np.stack([np.asarray(s.pressure) for s in steps]),
+            eccentricity_m=np.stack([np.asarray(s.eccentricity_m, dtype=float) for s in steps]),
+            start_film=np.array(steps[start_step].film, dtype=float),
+        )
 
 
 def _copy_law(wear: WearLaw | None) -> WearLaw:
@@ -332,7 +370,7 @@ class Simulation:
         tol = self.settings.periodic_tolerance
         limit = self.settings.max_cycles_per_update
         restart = self.restart
-        initial = None if restart is None else restart.steps
+        initial, start_film = self.warm_start()
         reference = None if restart is None else restart.record
         ref_volume = None if restart is None else restart.cycle_volume_m3
         solved = 0
@@ -342,7 +380,9 @@ class Simulation:
             self._run_cycle = -1
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
-                result = self.solver.run(initial=initial, reference=reference, new_geometry=new_geometry)
+                result = self.solver.run(
+                    initial=initial, reference=reference, new_geometry=new_geometry, start_film=start_film
+                )
             except ConvergenceError as exc:
                 raise SimulationError(
                     f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
@@ -362,9 +402,42 @@ class Simulation:
                 )
             initial, reference, ref_volume = result.steps, result.last, volumes[-1]
             new_geometry = False
+            start_film = None
         wear = self._cycle_wear(self._run_rates)
         self._cycle_volume = volumes[-1]
         return result, wear, solved
+
+    def warm_start(self) -> tuple[tuple[SteadyResult, ...] | None, FloatArray | None]:
+        """Return the next update's warm-start cycle and the film its march starts from (m).
+
+        From the third update on, the periodic cycles of the last two updates, X_u (the restart
+        cycle) and X_{u-1} (:class:`PriorCycle`), are extrapolated linearly in the cycles worn,
+        ``X_u + r (X_u - X_{u-1})`` with r the ratio of the last two update intervals: each
+        step's pressure (clipped to p >= 0, and 0 where it is 0 in X_u) and eccentricity, and
+        the film of the step the march starts from (clipped to [F_u / 2, 2 F_u]).  The geometry
+        changes smoothly from update to update, so the extrapolated cycle is off by the second
+        difference of the solutions where the old one is off by the first.  Only warm starts
+        and the start state change; every step is solved as before and the periodicity tests
+        are the same.  Before: the restart cycle itself and no start film (None, None before
+        the first update).
+        """
+        restart = self.restart
+        if restart is None:
+            return None, None
+        prior = restart.prior
+        if prior is None or len(self.history) < 2:
+            return restart.steps, None
+        r = self.history[-1].interval / self.history[-2].interval
+        steps = []
+        for k, step in enumerate(restart.steps):
+            p_now = np.asarray(step.pressure)
+            pressure = np.where(p_now > 0.0, p_now + r * (p_now - prior.pressure[k]), 0.0)
+            e_now = np.asarray(step.eccentricity_m)
+            ecc = e_now + r * (e_now - prior.eccentricity_m[k])
+            steps.append(replace(step, pressure=admissible_pressure(pressure), eccentricity_m=ecc))
+        now = np.asarray(restart.steps[self.solver.warm_start_step - 1].film)
+        film = np.clip(now + r * (now - prior.start_film), 0.5 * now, 2.0 * now)
+        return tuple(steps), film
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
@@ -440,7 +513,9 @@ class Simulation:
             self.state.update(wear.cup, wear.head, interval)
         self._worn = True
         self._gaps.clear()
-        self.restart = RestartState(result.steps, record, self._cycle_volume)
+        before = self.restart
+        prior = None if before is None else PriorCycle.of(before.steps, self.solver.warm_start_step - 1)
+        self.restart = RestartState(result.steps, record, self._cycle_volume, prior)
         seconds = (
             time.perf_counter() - t0 + (self.history[-1].seconds if self.history else self.seconds_before)
         )

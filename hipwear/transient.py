@@ -307,6 +307,7 @@ class CycleSolver:
         reference: CycleRecord | None = None,
         *,
         new_geometry: bool = False,
+        start_film: FloatArray | None = None,
     ) -> CycleResult:
         """Compute cycles until periodic.
 
@@ -325,6 +326,12 @@ class CycleSolver:
         new_geometry : bool
             ``initial`` was solved with another geometry (before a wear update): the first cycle
             is then a settling cycle, solved to ``settling_tolerance``.  Needs ``initial``.
+        start_film : ndarray (n, n), optional
+            The film (m) the first cycle's march starts from: the squeeze term's previous film
+            H^{n-1} of its first step and the start its state defect is measured against, in
+            place of the film of ``initial``'s step ``warm_start_step - 1``.  A prediction of
+            the new geometry's periodic state there (:class:`hipwear.Simulation` extrapolates it
+            over the last two updates).  Needs ``initial``.
 
         Returns
         -------
@@ -349,6 +356,14 @@ class CycleSolver:
             raise InvalidParameterError("reference needs initial: the cycle it describes")
         if new_geometry and initial is None:
             raise InvalidParameterError("new_geometry needs initial: the other geometry's cycle")
+        if start_film is not None:
+            if initial is None:
+                raise InvalidParameterError("start_film needs initial: the cycle whose start it replaces")
+            start_film = np.asarray(start_film, dtype=float)
+            if start_film.shape != self.grid.shape or not np.all(np.isfinite(start_film) & (start_film > 0)):
+                raise InvalidParameterError(
+                    f"start_film must be a positive finite film of shape {self.grid.shape} (m)"
+                )
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
         begin = 0
@@ -362,6 +377,10 @@ class CycleSolver:
         else:
             begin = self.warm_start_step
             previous = guesses[begin - 1]
+            if start_film is not None:
+                film = start_film.copy()
+                film.setflags(write=False)
+                previous = replace(previous, film=film)
         records: list[CycleRecord] = []
         steps: list[SteadyResult] = []
         for cycle in range(self.max_cycles):

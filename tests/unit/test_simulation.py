@@ -7,6 +7,7 @@ solver in test_transient.py; here the driver, its bookkeeping, the file and the 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import shutil
 from pathlib import Path
@@ -26,7 +27,7 @@ from hipwear.results import (
     to_dataset,
     write_results,
 )
-from hipwear.simulation import Simulation, Snapshot
+from hipwear.simulation import PriorCycle, Simulation, Snapshot
 from hipwear.wear_params import RunSettings, WearLaw
 from tests.results_compare import assert_same_results
 
@@ -151,6 +152,56 @@ def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Pa
         # periodic by the step-wise rule or by reproducing its start state (hipwear.transient)
         assert min(snap.cycle.change, snap.cycle.state_defect) < RunSettings().periodic_tolerance
         assert snap.cycle.load_error.max() < 1e-3
+
+
+def test_the_warm_start_extrapolates_the_last_two_periodic_cycles(finished: tuple[Simulation, Path]) -> None:
+    """:meth:`Simulation.warm_start`: exact for solutions linear in the cycles worn, with the
+    ratio of the last two update intervals; p >= 0 and 0 where the latest cycle is cavitated;
+    the start film clipped to [F_u / 2, 2 F_u]."""
+    full, _ = finished
+    begin = full.solver.warm_start_step
+    steps = full.restart.steps  # type: ignore[union-attr]
+    p0 = np.stack([s.pressure for s in steps])
+    e0 = np.stack([s.eccentricity_m for s in steps])
+    f0 = np.asarray(steps[begin - 1].film)
+    slope_p, slope_e = 0.1 * p0, np.array([1e-9, -2e-9, 3e-9])
+    now = tuple(
+        dataclasses.replace(s, pressure=p0[k] + slope_p[k], eccentricity_m=e0[k] + slope_e)
+        for k, s in enumerate(steps)
+    )
+    thinner = np.where(np.arange(f0.size).reshape(f0.shape) % 2 == 0, 1.2, 0.4) * f0
+    now = (*now[: begin - 1], dataclasses.replace(now[begin - 1], film=thinner), *now[begin:])
+    sim = copy.copy(full)
+    sim.restart = dataclasses.replace(full.restart, steps=now, prior=PriorCycle(p0, e0, f0))  # type: ignore[arg-type]
+    # the interval that made X_u from X_(u-1) was twice the one that will follow: r = 1/2
+    sim.history = [dataclasses.replace(full.history[0], interval=2 * INTERVAL), full.history[1]]
+    initial, film = sim.warm_start()
+    assert initial is not None and film is not None
+    for k, step in enumerate(initial):
+        np.testing.assert_allclose(step.pressure, p0[k] + 1.5 * slope_p[k], rtol=1e-12)
+        assert np.all(step.pressure[p0[k] == 0.0] == 0.0)
+        np.testing.assert_allclose(step.eccentricity_m, e0[k] + 1.5 * slope_e, rtol=1e-12, atol=1e-21)
+    # 1.2 F -> 1.3 F; 0.4 F -> 0.1 F, clipped to 0.2 F
+    expected = np.where(thinner > f0, 1.3 * f0, 0.2 * f0)
+    np.testing.assert_allclose(film, expected, rtol=1e-12)
+    # before the third update there is nothing to extrapolate from
+    sim.history = full.history[:1]
+    assert sim.warm_start() == (now, None)
+
+
+def test_the_file_keeps_the_cycle_of_the_update_before(finished: tuple[Simulation, Path]) -> None:
+    """The restart's earlier cycle (``restart_prior_*``) is the restart cycle of the file written
+    one update before, so a resumed run extrapolates from the same two cycles."""
+    _, path = finished
+    final, part = open_results(path), open_results(path.with_name("part.nc"))
+    np.testing.assert_array_equal(final["restart_prior_pressure"].values, part["restart_pressure"].values)
+    np.testing.assert_array_equal(
+        final["restart_prior_eccentricity"].values, part["restart_eccentricity"].values
+    )
+    begin = load_simulation(path).solver.warm_start_step
+    np.testing.assert_array_equal(
+        final["restart_prior_start_film"].values, part["restart_film"].values[begin - 1]
+    )
 
 
 def test_results_file_layout(finished: tuple[Simulation, Path]) -> None:

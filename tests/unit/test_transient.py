@@ -287,6 +287,44 @@ def test_the_settling_cycle_after_a_geometry_change_is_solved_to_the_settling_to
     np.testing.assert_allclose(settled.last.p_max_pa, plain.last.p_max_pa, rtol=1e-3)
 
 
+def test_a_start_film_replaces_the_film_the_first_cycle_starts_from(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """``start_film`` is the squeeze term's previous film of the march's first step and the start
+    the first cycle's state defect is measured against: the periodic cycle's own film there
+    repeats the plain warm restart exactly; a film 1.5 times as thick is a start the cycle does
+    not reproduce (defect about 1/3), so a second cycle is needed."""
+    solver, result = cycle
+    begin = solver.warm_start_step
+    own = np.asarray(result.steps[begin - 1].film)
+    plain = solver.run(initial=result.steps)
+    same = solver.run(initial=result.steps, start_film=own)
+    np.testing.assert_array_equal(same.last.h_central_m, plain.last.h_central_m)
+    assert same.last.state_defect == plain.last.state_defect
+    thick = solver.run(initial=result.steps, start_film=1.5 * own)
+    assert thick.cycles[0].state_defect == pytest.approx(1.0 / 3.0, abs=0.05)
+    assert len(thick.cycles) >= 2 and thick.periodic
+    np.testing.assert_allclose(thick.last.h_central_m, plain.last.h_central_m, rtol=0.01)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"start_film": np.ones((GRID, GRID))}, "start_film needs initial"),
+        ({"start_film": np.ones((GRID, GRID - 1)), "initial": True}, "positive finite film of shape"),
+        ({"start_film": np.zeros((GRID, GRID)), "initial": True}, "positive finite film of shape"),
+    ],
+)
+def test_a_bad_start_film_is_refused(
+    cycle: tuple[CycleSolver, CycleResult], kwargs: dict[str, object], match: str
+) -> None:
+    solver, result = cycle
+    if kwargs.pop("initial", False):
+        kwargs["initial"] = result.steps
+    with pytest.raises(InvalidParameterError, match=match):
+        solver.run(**kwargs)  # type: ignore[arg-type]
+
+
 def test_new_geometry_needs_the_other_geometrys_cycle() -> None:
     solver = CycleSolver(_params(), load_profile("prosim"), STEPS)
     with pytest.raises(InvalidParameterError, match="new_geometry needs initial"):
