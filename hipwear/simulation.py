@@ -418,14 +418,15 @@ class Simulation:
         changes smoothly from update to update, so the extrapolated cycle is off by the second
         difference of the solutions where the old one is off by the first.  Only warm starts
         and the start state change; every step is solved as before and the periodicity tests
-        are the same.  Before: the restart cycle itself and no start film (None, None before
-        the first update).
+        are the same.  Before, or where a film is not positive: the restart cycle itself and no
+        start film (None, None before the first update).
         """
         restart = self.restart
         if restart is None:
             return None, None
         prior = restart.prior
-        if prior is None or len(self.history) < 2:
+        now = np.asarray(restart.steps[self.solver.warm_start_step - 1].film)
+        if prior is None or len(self.history) < 2 or not np.all(now > 0.0):
             return restart.steps, None
         r = self.history[-1].interval / self.history[-2].interval
         steps = []
@@ -435,7 +436,6 @@ class Simulation:
             e_now = np.asarray(step.eccentricity_m)
             ecc = e_now + r * (e_now - prior.eccentricity_m[k])
             steps.append(replace(step, pressure=admissible_pressure(pressure), eccentricity_m=ecc))
-        now = np.asarray(restart.steps[self.solver.warm_start_step - 1].film)
         film = np.clip(now + r * (now - prior.start_film), 0.5 * now, 2.0 * now)
         return tuple(steps), film
 
