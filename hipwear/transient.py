@@ -17,7 +17,8 @@ corrected by how much the step before it has changed since that cycle
 Warm cycles begin in the swing phase: a run from ``initial`` marches each cycle from
 ``warm_start_step`` (the first step of the longest stretch at the smallest load; ProSim: step 62
 of 100, 300 N), in the order s, ..., n - 1, 0, ..., s - 1, from the state of step s - 1.  After
-a wear update the old film is the squeeze term's previous film of the first step; the start-up
+a wear update the old film (or the film :class:`hipwear.Simulation` predicts for the new
+geometry, ``start_film``) is the squeeze term's previous film of the first step; the start-up
 transient this leaves decays by about e per 15 steps in stance and swing alike, and marched from
 the swing it decays where the steps are cheap (a small contact) and has faded by the stance
 phase, so the next cycle's stance steps start from warm starts that carry little of it (65
