@@ -319,6 +319,7 @@ def test_a_bad_start_film_is_refused(
     cycle: tuple[CycleSolver, CycleResult], kwargs: dict[str, object], match: str
 ) -> None:
     solver, result = cycle
+    kwargs = dict(kwargs)  # the parametrised dict is shared: leave it as it was
     if kwargs.pop("initial", False):
         kwargs["initial"] = result.steps
     with pytest.raises(InvalidParameterError, match=match):
