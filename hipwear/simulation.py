@@ -9,7 +9,9 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    periodicity test, so one cycle suffices when the update changed little; cycles are added until h_min(t)
    (:mod:`hipwear.transient`) *and* the cup wear per cycle change by less than
    ``periodic_tolerance`` between consecutive cycles, or until a cycle ends within that
-   tolerance of the film it started from (it then repeats itself, :mod:`hipwear.transient`).
+   tolerance of the film it started from (it then repeats itself, :mod:`hipwear.transient`);
+   after a cycle that does not, the march goes on only until the last period's steps pass that
+   test (the cycle solver's rolling window), and the wear is that window's, step by step.
    The films of that cycle are the start (H^{n-1}) of the new one: the head follows the slowly
    growing wear, so the film changes little.  (Measured on 33 nodes: the first cycle after an
    early update still differs from the second by ~10 % step-wise, the second from the third by
@@ -133,7 +135,8 @@ class Snapshot:
         That cycle's wear maps and volumes (model.md W3; with the implicit update the geometry
         received the corrected maps, see :mod:`hipwear.wear_update`).
     cycles_solved : int
-        Gait cycles solved for this update until periodic.
+        Gait cycles solved for this update until periodic (passes of the march: one that the
+        rolling window ended early counts as one).
     seconds : float
         Wall time of the whole simulation so far (s), earlier sessions of a resumed run included.
     """
@@ -298,8 +301,9 @@ class Simulation:
         self._worn = False
         self._gaps: dict[float, FloatArray] = {}  # wear gap by time within the cycle, this geometry
         self._cycle_volume = math.nan
-        self._run_volumes: list[float] = []
-        self._run_rates: list[FloatArray] = []
+        self._run_volumes: list[float] = []  # cup wear per cycle (m^3) of each complete pass of a solver run
+        self._run_rates: list[FloatArray] = []  # wear rate per step (step order), the latest pass's
+        self._step_volumes = np.zeros(0)  # cup wear of each step (m^3 per cycle), the latest pass's
         self._run_cycle = -1  # the cycle index of the solver run whose steps are arriving
 
     # ------------------------------------------------------------------ properties
@@ -337,14 +341,16 @@ class Simulation:
         return gap
 
     def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
-        # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase)
+        # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase); a
+        # pass that ends early (the cycle solver's rolling window) leaves the last pass's later
+        # steps in place: the rates and volumes per step are those of the window either way
         rate = wear_rate(result.pressure, result.film, self._speeds[k], self.wear)
         if cycle != self._run_cycle:
+            if self._run_cycle >= 0:
+                self._run_volumes.append(float(np.sum(self._step_volumes)))  # the pass before, complete
             self._run_cycle = cycle
-            self._run_volumes.append(0.0)
-            self._run_rates = [np.zeros(0)] * self.settings.steps
         self._run_rates[k] = rate
-        self._run_volumes[-1] += float(np.sum(rate * self.grid.node_area)) * self.time_step
+        self._step_volumes[k] = float(np.sum(rate * self.grid.node_area)) * self.time_step
         if self.step_callback is not None:
             self.step_callback(k, cycle, result)
 
@@ -378,6 +384,8 @@ class Simulation:
         while True:
             self._run_volumes = []
             self._run_cycle = -1
+            self._run_rates = [np.zeros(0)] * self.settings.steps
+            self._step_volumes = np.zeros(self.settings.steps)
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
                 result = self.solver.run(
@@ -388,7 +396,7 @@ class Simulation:
                     f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
                 ) from exc
             solved += len(result.cycles)
-            volumes = self._run_volumes
+            volumes = [*self._run_volumes, float(np.sum(self._step_volumes))]  # the last: the accepted cycle
             before = volumes[-2] if len(volumes) >= 2 else ref_volume
             change = math.inf if not before else abs(volumes[-1] - before) / abs(before)
             # a cycle that reproduces its own start state is periodic: the next one repeats it

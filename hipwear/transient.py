@@ -50,6 +50,18 @@ geometry's film and its first ~20 steps differ from the second cycle's by up to 
 so the step-wise test needs a third cycle, while the second cycle ends within 0.2-0.4 % of
 where it started (Head 28, 65 nodes: the third cycle then changed the wear per cycle by
 0.03-0.08 %).
+
+Rolling window: a cycle that is not periodic is not followed by a whole new cycle.  The march
+goes on step by step, and after each step the last ``n_steps`` steps (this pass's so far, the
+last pass's after them: one consecutive march over a period) are tested by the same state
+rule: their end, this step's film, against the state they started from, the film of the same
+step one pass before.  The first window that passes is the periodic cycle (its steps are what
+the wear integrates and what the next run warm-starts from); a pass that reaches its end is a
+whole cycle and is tested as above.  The start-up error decays along the march (about e per
+15 steps, above), so a window passes long before the pass ends: Head 28, 65 nodes, the first
+30 wear updates (23 of them with a second pass) 46.3 and 43.7 s against 59.7 and 57.1 s for
+whole second cycles (in-process alternating pairs, session 23); the cup volume after 2 MC
+0.0559152 mm^3 against 0.0559189 with whole cycles and 0.0559149 with a 1e-3 tolerance.
 """
 
 from __future__ import annotations
@@ -391,13 +403,47 @@ class CycleSolver:
             step_tolerance = num.tolerance
             if cycle == 0 and new_geometry and self.settling_tolerance is not None:
                 num.tolerance = max(step_tolerance, self.settling_tolerance)
+            # after a cycle that was not periodic: the window of the last n_steps steps is
+            # accepted as soon as it reproduces its own start (module docstring: rolling window)
+            last_pass = steps if records else None
+            accept = None
+            if last_pass is not None:
+
+                def accept(k: int, result: SteadyResult, last_pass: list[SteadyResult] = last_pass) -> bool:
+                    return state_defect(last_pass[k], result) < self.periodic_tolerance
+
             try:
-                steps = self.advance_cycle(previous, guesses, cycle, first if cycle == 0 else None, begin)
+                marched, k_end = self._advance(
+                    previous, guesses, cycle, first if cycle == 0 else None, begin, accept
+                )
             except ConvergenceError as exc:
                 partial = self._result(records, [], False, t_start) if records else None
                 raise ConvergenceError(str(exc), partial) from exc
             finally:
                 num.tolerance = step_tolerance
+            if k_end is not None and last_pass is not None:
+                # the window: this pass's steps so far, the last pass's after them
+                window = [old if now is None else now for now, old in zip(marched, last_pass, strict=True)]
+                record = CycleRecord.from_steps(cycle, self.times, window)
+                record = replace(
+                    record,
+                    change=periodicity_change(records[-1], record, self.floor_m),
+                    state_defect=state_defect(last_pass[k_end], window[k_end]),
+                )
+                records.append(record)
+                solved = sum(now is not None for now in marched)
+                log.info(
+                    "cycle %d: the window ending at step %d (%d new steps) reproduces its start "
+                    "(state defect %.3g), h_min %.2f-%.2f nm",
+                    cycle,
+                    k_end,
+                    solved,
+                    record.state_defect,
+                    record.h_min_m.min() * 1e9,
+                    record.h_min_m.max() * 1e9,
+                )
+                return self._result(records, window, True, t_start)
+            steps = [step for step in marched if step is not None]
             previous = steps[begin - 1]  # the state the next cycle's first step follows
             record = CycleRecord.from_steps(cycle, self.times, steps)
             before = records[-1] if records else reference
@@ -500,6 +546,23 @@ class CycleSolver:
         list of SteadyResult
             The ``n_steps`` converged steps at ``times``, in step order (0 first).
         """
+        steps, _ = self._advance(previous, guesses, cycle, first, start)
+        return [step for step in steps if step is not None]
+
+    def _advance(
+        self,
+        previous: SteadyResult,
+        guesses: list[SteadyResult] | tuple[SteadyResult, ...] | None,
+        cycle: int,
+        first: SteadyResult | None,
+        start: int,
+        accept: Callable[[int, SteadyResult], bool] | None = None,
+    ) -> tuple[list[SteadyResult | None], int | None]:
+        """March one cycle as :meth:`advance_cycle` does; stop early after a step that ``accept`` takes.
+
+        Returns the steps in step order (None where the march stopped before them) and the step k
+        after which ``accept(k, result)`` returned True (the last one solved), or None.
+        """
         n = self.n_steps
         start = _step_index("start", start, n)
         if first is not None and start != 0:
@@ -521,11 +584,14 @@ class CycleSolver:
                 result = self._step(k, cycle, previous, guess)
             steps[k] = result
             previous = result
-            if position == n - 1:
+            accepted = accept is not None and position < n - 1 and accept(k, result)
+            if position == n - 1 or accepted:
                 trim_heap()  # once per cycle: freed heap pages back to the OS (hipwear._memory)
             if self.callback is not None:
                 self.callback(k, cycle, result)
-        return [step for step in steps if step is not None]
+            if accepted:
+                return steps, k
+        return steps, None
 
     def _step(self, k: int, cycle: int, previous: SteadyResult, guess: SteadyResult | None) -> SteadyResult:
         t_new = self.times[k] if k > 0 else self.profile.period

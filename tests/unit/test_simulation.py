@@ -28,6 +28,7 @@ from hipwear.results import (
     write_results,
 )
 from hipwear.simulation import PriorCycle, Simulation, Snapshot
+from hipwear.wear import CycleWearAccumulator, sliding_speed, wear_rate
 from hipwear.wear_params import RunSettings, WearLaw
 from tests.results_compare import assert_same_results
 
@@ -152,6 +153,25 @@ def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Pa
         # periodic by the step-wise rule or by reproducing its start state (hipwear.transient)
         assert min(snap.cycle.change, snap.cycle.state_defect) < RunSettings().periodic_tolerance
         assert snap.cycle.load_error.max() < 1e-3
+
+
+def test_the_cycle_wear_is_the_wear_of_the_accepted_cycle(finished: tuple[Simulation, Path]) -> None:
+    """The wear of an update is that of the cycle the solver accepted, step by step, also where
+    it is a window of two passes (the cycle solver's rolling window): recomputed from the restart
+    cycle's steps, the last update's cycle wear comes out the same."""
+    sim, _ = finished
+    assert sim.restart is not None
+    samples = sim.profile.sample(STEPS, sim.settings.kinematics)
+    acc = CycleWearAccumulator(sim.grid, sim.head_grid)
+    for k, step in enumerate(sim.restart.steps):
+        rate = wear_rate(step.pressure, step.film, sliding_speed(sim.grid, samples["omega"][k]), sim.wear)
+        acc.add_step(rate, samples["Q"][k], sim.time_step)
+    volume_cup, volume_head = acc.volumes()
+    wear = sim.history[-1].cycle_wear
+    assert wear.volume_cup_m3 == pytest.approx(volume_cup, rel=1e-12)
+    assert wear.volume_head_m3 == pytest.approx(volume_head, rel=1e-12)
+    cup, _ = acc.maps()
+    np.testing.assert_allclose(wear.cup, cup, rtol=1e-12, atol=1e-30)
 
 
 def test_the_warm_start_extrapolates_the_last_two_periodic_cycles(finished: tuple[Simulation, Path]) -> None:

@@ -172,10 +172,14 @@ def test_json_dict_contract(cycle: tuple[CycleSolver, CycleResult]) -> None:
 def test_callback_streams_every_step(
     cycle: tuple[CycleSolver, CycleResult], streamed: list[tuple[int, int, float]]
 ) -> None:
+    """Every solved step reaches the callback, in march order; the periodic cycle holds, step by
+    step, the last one streamed (its last pass may stop early: the rolling window)."""
     _, result = cycle
-    assert len(streamed) == STEPS * result.cycles_to_periodic
+    cycles = result.cycles_to_periodic
+    assert STEPS * (cycles - 1) < len(streamed) <= STEPS * cycles
     assert [s[:2] for s in streamed[:STEPS]] == [(k, 0) for k in range(STEPS)]
-    assert [s[2] for s in streamed[-STEPS:]] == pytest.approx(result.last.h_central_m.tolist())
+    latest = {k: h for k, _, h in streamed}
+    assert [latest[k] for k in range(STEPS)] == pytest.approx(result.last.h_central_m.tolist())
 
 
 def test_warm_restart_from_a_periodic_cycle(cycle: tuple[CycleSolver, CycleResult]) -> None:
@@ -305,6 +309,43 @@ def test_a_start_film_replaces_the_film_the_first_cycle_starts_from(
     assert thick.cycles[0].state_defect == pytest.approx(1.0 / 3.0, abs=0.05)
     assert len(thick.cycles) >= 2 and thick.periodic
     np.testing.assert_allclose(thick.last.h_central_m, plain.last.h_central_m, rtol=0.01)
+
+
+def test_after_a_cycle_that_is_not_periodic_the_first_window_that_reproduces_its_start_is_accepted(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """Rolling window (module docstring): after a cycle that is not periodic (a start film 10 %
+    too thick: state defect 1/11), the march goes on step by step and the last n_steps steps are accepted as
+    soon as they end within the tolerance of the state they started from, the film of the same
+    step one pass before.  The accepted cycle is this pass's steps up to there and the last
+    pass's after them, its state defect that window's, no earlier window qualified, and it is the
+    periodic cycle to within the tolerance."""
+    solver, result = cycle
+    begin = solver.warm_start_step
+    own = np.asarray(result.steps[begin - 1].film)
+    passes: dict[int, list[tuple[int, object]]] = {}
+
+    def record(step: int, cycle_index: int, step_result: object) -> None:
+        passes.setdefault(cycle_index, []).append((step, step_result))
+
+    rolled = CycleSolver(_params(), load_profile("prosim"), STEPS, callback=record)
+    thick = rolled.run(initial=result.steps, start_film=1.1 * own)
+    assert thick.cycles[0].state_defect == pytest.approx(1.0 / 11.0, abs=0.01)
+    assert thick.periodic and len(thick.cycles) == len(passes) == 2
+    first = dict(passes[0])
+    second = passes[1]
+    assert len(first) == STEPS and 1 <= len(second) < STEPS  # the second pass stopped early
+    assert [k for k, _ in second] == [(begin + j) % STEPS for j in range(len(second))]
+    newer = dict(second)
+    for k in range(STEPS):
+        assert thick.steps[k] is newer.get(k, first[k])
+    k_end = second[-1][0]
+    tol = rolled.periodic_tolerance
+    assert thick.last.state_defect == state_defect(first[k_end], newer[k_end])  # type: ignore[arg-type]
+    assert thick.last.state_defect < tol
+    for k, step_result in second[:-1]:
+        assert state_defect(first[k], step_result) >= tol  # type: ignore[arg-type]
+    np.testing.assert_allclose(thick.last.h_central_m, result.last.h_central_m, rtol=0.02)
 
 
 @pytest.mark.parametrize(
