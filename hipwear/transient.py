@@ -58,10 +58,11 @@ rule: their end, this step's film, against the state they started from, the film
 step one pass before.  The first window that passes is the periodic cycle (its steps are what
 the wear integrates and what the next run warm-starts from); a pass that reaches its end is a
 whole cycle and is tested as above.  The start-up error decays along the march (about e per
-15 steps, above), so a window passes long before the pass ends: Head 28, 65 nodes, the first
-30 wear updates (23 of them with a second pass) 46.3 and 43.7 s against 59.7 and 57.1 s for
-whole second cycles (in-process alternating pairs, session 23); the cup volume after 2 MC
-0.0559152 mm^3 against 0.0559189 with whole cycles and 0.0559149 with a 1e-3 tolerance.
+15 steps, above), so a window usually passes well before the pass ends (65 nodes, early wear
+updates: after 4-40 steps): Head 28, 65 nodes, updates 2-30 of a run (22 of them with a second
+pass) 46.3 and 43.7 s against 59.7 and 57.1 s for whole second cycles (in-process alternating
+pairs, session 23); the cup volume after 2 MC 0.0559152 mm^3 against 0.0559189 with whole
+cycles and 0.0559149 with a 1e-3 tolerance.
 """
 
 from __future__ import annotations
