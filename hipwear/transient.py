@@ -432,13 +432,13 @@ class CycleSolver:
                     state_defect=state_defect(last_pass[k_end], window[k_end]),
                 )
                 records.append(record)
-                solved = sum(now is not None for now in marched)
+                new_steps = sum(now is not None for now in marched)
                 log.info(
                     "cycle %d: the window ending at step %d (%d new steps) reproduces its start "
                     "(state defect %.3g), h_min %.2f-%.2f nm",
                     cycle,
                     k_end,
-                    solved,
+                    new_steps,
                     record.state_defect,
                     record.h_min_m.min() * 1e9,
                     record.h_min_m.max() * 1e9,
