@@ -157,8 +157,9 @@ def test_every_update_wears_with_a_periodic_cycle(finished: tuple[Simulation, Pa
 
 def test_the_cycle_wear_is_the_wear_of_the_accepted_cycle(finished: tuple[Simulation, Path]) -> None:
     """The wear of an update is that of the cycle the solver accepted, step by step, also where
-    it is a window of two passes (the cycle solver's rolling window): recomputed from the restart
-    cycle's steps, the last update's cycle wear comes out the same."""
+    it is a window of two passes (the cycle solver's rolling window; in this run updates 2 and 3
+    are, their second pass ending after 5 of the 10 steps, seen in the solver's log in session
+    23): recomputed from the restart cycle's steps, the last update's cycle wear comes out the same."""
     sim, _ = finished
     assert sim.restart is not None
     samples = sim.profile.sample(STEPS, sim.settings.kinematics)
