@@ -462,6 +462,8 @@ def damped_newton(
     it = solver.evaluate(pressure, ecc, sigma, film=film)
     merit0 = it.merit
     solver.history = [1.0]
+    if _converged(it, tol * solver.reference_merit(), load_tol):
+        return it, True, merit0, 0  # a warm start that meets the tolerances is the solution
     window = contact_window(prob, it, interior_mask)
     in_window = np.zeros(n * n, dtype=bool)
     in_window[window] = True
@@ -510,9 +512,14 @@ def damped_newton(
             it.merit / merit0,
             float(np.abs(it.load_err).max()),
         )
-        if it.merit <= tol * solver.reference_merit() and float(np.linalg.norm(it.load_err)) <= load_tol:
+        if _converged(it, tol * solver.reference_merit(), load_tol):
             return it, True, merit0, k
     return it, False, merit0, max_iter
+
+
+def _converged(it: Iterate, target: float, load_tol: float) -> bool:
+    """Whether ``it`` meets the merit ``target`` (tol times the reference merit) and the load tolerance."""
+    return it.merit <= target and float(np.linalg.norm(it.load_err)) <= load_tol
 
 
 def trial_film(

@@ -25,6 +25,9 @@ The cycle-``k`` films and pressures are those of the periodic cycle whose wear t
 ``cycles[k]`` added (geometry of update ``k - 1``; unworn for ``k = 0``), see
 :mod:`hipwear.simulation`.  Files are written to a temporary file in the same folder and renamed
 over the target (:func:`write_results`), so a killed run leaves the previous complete file.
+They are written by the netCDF-C library (``netCDF4``: 0.06-0.07 s for a 65-node 15 MC file of
+37 MB, against 0.27 s by ``h5netcdf``, whose set-up costs about 10 ms per variable; measured in
+session 24) and read by ``h5netcdf``; both are netCDF-4 (HDF5) files.
 """
 
 from __future__ import annotations
@@ -259,7 +262,7 @@ def write_results(sim: Simulation, path: str | Path) -> Path:
         stale.unlink(missing_ok=True)
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
-        ds.to_netcdf(tmp, engine="h5netcdf")
+        ds.to_netcdf(tmp, engine="netcdf4")
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, target)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -98,14 +99,22 @@ def test_load_balance_in_three_directions_with_eccentricity_not_parallel_to_load
     assert cosine < 1.0 - 1e-9
 
 
-def test_warm_start_from_the_same_solution_needs_at_most_two_iterations() -> None:
-    """Warm starts (the transient solver's use) reuse the previous state."""
+def test_a_warm_start_that_meets_the_tolerances_is_the_solution_without_an_iteration() -> None:
+    """Warm starts (the transient solver's use) reuse the previous state: a converged one is
+    returned as it is (no Newton direction, no preconditioner); one with the pressures raised by
+    1e-4 iterates again (3 iterations measured: the first is damped by the film trust region)."""
     params = get_preset("head28")
     params.numerics.grid = 33
-    first = solve_steady(params, OperatingPoint(load=3000.0, omega=2.0))
-    again = solve_steady(params, OperatingPoint(load=3000.0, omega=2.0), initial=first)
-    assert again.iterations <= 2
-    assert again.h_central_m == pytest.approx(first.h_central_m, rel=1e-6)
+    point = OperatingPoint(load=3000.0, omega=2.0)
+    first = solve_steady(params, point)
+    again = solve_steady(params, point, initial=first)
+    assert again.converged and again.iterations == 0
+    assert again.residual_reduction <= params.numerics.tolerance
+    np.testing.assert_array_equal(again.pressure, first.pressure)
+    assert again.h_central_m == pytest.approx(first.h_central_m, rel=1e-12)
+    near = solve_steady(params, point, initial=replace(first, pressure=first.pressure * (1.0 + 1e-4)))
+    assert near.converged and 1 <= near.iterations <= 4
+    assert near.h_central_m == pytest.approx(first.h_central_m, rel=1e-6)
 
 
 def _window_system(local, window, cavitated, cavitated_all, rng):

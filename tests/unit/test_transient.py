@@ -14,7 +14,7 @@ import pytest
 from scipy.optimize import brentq
 
 from hipwear.cycle_records import state_defect
-from hipwear.ehl import SteadyProblem
+from hipwear.ehl import SteadyProblem, SteadyResult
 from hipwear.errors import ConvergenceError, InvalidParameterError
 from hipwear.gait import GaitProfile, load_profile
 from hipwear.grid import CupGrid
@@ -414,24 +414,32 @@ def test_not_periodic_raises_with_the_cycles_computed(cycle: tuple[CycleSolver, 
     assert len(partial.cycles) == 2
 
 
+def _nudged(steps: tuple[SteadyResult, ...]) -> list[SteadyResult]:
+    """Return ``steps`` with their pressures raised by 1e-4: warm starts from which every step iterates."""
+    return [replace(step, pressure=step.pressure * (1.0 + 1e-4)) for step in steps]
+
+
 def test_the_next_cycle_reuses_the_stored_preconditioners(cycle: tuple[CycleSolver, CycleResult]) -> None:
     """SolveMemory: a cycle repeated from the same warm starts uses, at every step, the
     factorisation that step stored the cycle before (none is rebuilt), and its films equal those
     of a cycle that builds all of them afresh, to the Newton tolerance.  (The first cycle after
     ``run`` may drop and rebuild a few: those stored at an earlier iterate needed more than
-    ``_STORED_REBUILD`` GMRES iterations.)"""
+    ``_STORED_REBUILD`` GMRES iterations.)  The repeats start from the periodic pressures
+    raised by 1e-4, so that every step iterates: a warm start that already meets the tolerance
+    (the periodic cycle's own) is accepted as it is and builds nothing."""
     solver, result = cycle
-    solver.run(initial=result.steps)
-    solver.advance_cycle(result.steps[-1], result.steps)
+    guesses = _nudged(result.steps)
+    solver.run(initial=guesses)
+    solver.advance_cycle(result.steps[-1], guesses)
     stored = {k: solver.memory.preconditioner(k) for k in range(STEPS)}
     assert all(p is not None for p in stored.values())
     assert 0 < solver.memory.nbytes <= solver.memory.budget_bytes
     assert solver.memory.nbytes == sum(p.nbytes for p in stored.values())  # type: ignore[union-attr]
-    reused = solver.advance_cycle(result.steps[-1], result.steps)
+    reused = solver.advance_cycle(result.steps[-1], guesses)
     assert all(solver.memory.preconditioner(k) is stored[k] for k in range(STEPS)), "nothing rebuilt"
     solver.memory.clear()
     assert len(solver.memory) == 0 and solver.memory.nbytes == 0
-    fresh = solver.advance_cycle(result.steps[-1], result.steps)
+    fresh = solver.advance_cycle(result.steps[-1], guesses)
     assert all(solver.memory.preconditioner(k) is not stored[k] for k in range(STEPS))
     np.testing.assert_allclose([s.h_central_m for s in reused], [s.h_central_m for s in fresh], rtol=1e-5)
     np.testing.assert_allclose([s.p_max_pa for s in reused], [s.p_max_pa for s in fresh], rtol=1e-5)
@@ -441,13 +449,15 @@ def test_run_starts_with_an_empty_memory_and_the_budget_bounds_it(
     cycle: tuple[CycleSolver, CycleResult],
 ) -> None:
     """Every run() starts from nothing stored (the wear gap may have changed: a resumed run must
-    repeat an uninterrupted one); a zero budget keeps nothing; a small one keeps only what fits."""
+    repeat an uninterrupted one); a zero budget keeps nothing; a small one keeps only what fits.
+    (Warm starts nudged off the periodic cycle, as in the test above, so that every step iterates.)"""
     built, result = cycle
+    guesses = _nudged(result.steps)
     solver = CycleSolver(_params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel)
-    solver.advance_cycle(result.steps[-1], result.steps)
+    solver.advance_cycle(result.steps[-1], guesses)
     before = [solver.memory.preconditioner(k) for k in range(STEPS)]
     assert all(p is not None for p in before), "a cycle from nothing stored stores every step"
-    solver.run(initial=result.steps)
+    solver.run(initial=guesses)
     after = [p for k in range(STEPS) if (p := solver.memory.preconditioner(k)) is not None]
     assert after and not any(a is b for a in after for b in before), "run() began with nothing stored"
     sizes = [p.nbytes for p in after]
@@ -455,7 +465,7 @@ def test_run_starts_with_an_empty_memory_and_the_budget_bounds_it(
         small = CycleSolver(
             _params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel, memory_budget_mb=budget_mb
         )
-        small.advance_cycle(result.steps[-1], result.steps)
+        small.advance_cycle(result.steps[-1], guesses)
         assert 0 <= small.memory.nbytes <= small.memory.budget_bytes
         assert expected <= len(small.memory) <= (0 if budget_mb == 0 else 2)
     with pytest.raises(InvalidParameterError, match="budget_mb"):
