@@ -462,7 +462,8 @@ def damped_newton(
     it = solver.evaluate(pressure, ecc, sigma, film=film)
     merit0 = it.merit
     solver.history = [1.0]
-    if _converged(it, tol * solver.reference_merit(), load_tol):
+    target = tol * solver.reference_merit()  # the merit convergence asks for (a fixed scale)
+    if _converged(it, target, load_tol):
         return it, True, merit0, 0  # a warm start that meets the tolerances is the solution
     window = contact_window(prob, it, interior_mask)
     in_window = np.zeros(n * n, dtype=bool)
@@ -475,7 +476,7 @@ def damped_newton(
             if not np.all(in_window[core]):
                 window = np.union1d(window, core)
                 in_window[window] = True
-        rtol = gmres_forcing(it.merit, tol * solver.reference_merit())
+        rtol = gmres_forcing(it.merit, target)
         dp, dx = solver.newton_direction(it, window, rtol=rtol, sigma=sigma)
         dfilm = solver.film_change  # the film change of (dp, dx), from GMRES's vectors
         if dfilm is None:
@@ -512,7 +513,7 @@ def damped_newton(
             it.merit / merit0,
             float(np.abs(it.load_err).max()),
         )
-        if _converged(it, tol * solver.reference_merit(), load_tol):
+        if _converged(it, target, load_tol):
             return it, True, merit0, k
     return it, False, merit0, max_iter
 
