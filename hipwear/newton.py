@@ -76,7 +76,15 @@ _STALE_DENSE = (10, 1)
 # of 1e-2; a 129-node wear update 29.9 against 37.5 s, as many GMRES iterations: the window's
 # dense LU grows with its size cubed; at 65 nodes the same time, 1 MC in 43.7 s with either)
 _WINDOW_PRESSURE = 3e-2
-_WINDOW_MARGIN_DIV = 32  # ... dilated by n // this many nodes (at least 2)
+# ... dilated by _WINDOW_MARGIN nodes up to _WINDOW_MARGIN_GRID nodes, by n // _WINDOW_MARGIN_DIV
+# above.  Session 25, Head 28, in-process pairs of wear updates: at 129 nodes a margin of 1
+# against the former 4 took 11.5 against 14.5 s per early (two-pass) update (updates 2-9) and
+# 12.5 against 14.8 s (margin 2) per late one (at 15 MC; margin 2 against 4: 17.2 against 19.1 s);
+# at 65 nodes against the former 2: 1.41 against 1.52 s late, 1.81 against 1.89 s early (within
+# the machine's noise).  A margin of 0 at 129: 12.6 against 13.2 s, with 17 % more work units.
+_WINDOW_MARGIN = 1
+_WINDOW_MARGIN_GRID = 129
+_WINDOW_MARGIN_DIV = 32
 
 
 @dataclass
@@ -420,7 +428,7 @@ def contact_window(prob: SteadyProblem, it: Iterate, interior_mask: np.ndarray) 
     p = it.pressure
     core = p > _WINDOW_PRESSURE * float(p.max()) if p.max() > 0 else np.zeros_like(p, dtype=bool)
     core |= it.film < 4.0 * prob.h0 if prob.floor else False
-    margin = max(2, n // _WINDOW_MARGIN_DIV)
+    margin = _WINDOW_MARGIN if n <= _WINDOW_MARGIN_GRID else n // _WINDOW_MARGIN_DIV
     win = dilate(core, margin) & interior_mask
     return np.flatnonzero(win.ravel())
 

@@ -546,6 +546,32 @@ def test_the_window_dilation_equals_scipys_binary_dilation(n: int, steps: int) -
     assert np.array_equal(dilate(mask, steps), binary_dilation(mask, iterations=steps))
 
 
+@pytest.mark.parametrize(("n", "margin"), [(65, 1), (129, 1), (257, 8)])
+def test_the_contact_window_is_the_pressurised_core_dilated_by_the_grids_margin(n: int, margin: int) -> None:
+    """Up to 129 nodes the dense window is the core (p above 3 % of p_max, or a film below 4 h_0)
+    dilated by one node (session 25: faster wear updates than the former 2 at 65 and 4 at 129
+    nodes); above, by n // 32 nodes as before.  A synthetic iterate: a pressurised disc, one thin
+    node outside it, and the edges left out."""
+    from types import SimpleNamespace
+
+    from hipwear.newton import contact_window, dilate
+
+    theta, phi = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    r2 = (theta - n // 2) ** 2 + (phi - n // 2) ** 2
+    pressure = np.clip(1.0 - r2 / (n / 6) ** 2, 0.0, None)  # p > 3 % of p_max inside a disc
+    film = np.full((n, n), 10.0)
+    film[n // 2, 2] = 3.0  # below 4 h_0 = 4: part of the core though unpressurised
+    prob = SimpleNamespace(grid=SimpleNamespace(n=n), floor=True, h0=1.0)
+    it = SimpleNamespace(pressure=pressure, film=film)
+    interior = np.zeros((n, n), dtype=bool)
+    interior[1:-1, 1:-1] = True
+    core = (pressure > 3e-2) | (film < 4.0)
+    window = contact_window(prob, it, interior)  # type: ignore[arg-type]
+    expected = np.flatnonzero((dilate(core, margin) & interior).ravel())
+    assert np.array_equal(window, expected)
+    assert not np.array_equal(window, np.flatnonzero((dilate(core, margin + 1) & interior).ravel()))
+
+
 def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_collector() -> None:
     """The kept dense-window preconditioner holds the linearisation it was built from; nothing in
     that chain may point back at the solver.  A cycle there kept every time step's factorisations
