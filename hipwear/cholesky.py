@@ -11,8 +11,8 @@ five-point stencil, model.md 3.3, are shared by the two nodes of a face), so
 and A x = b is C x = -b / S: a Cholesky factorisation instead of a pivoting LU.  The order is a
 minimum-degree order of the whole interior grid, computed once per grid and restricted to the
 block's nodes, so no ordering is computed per factorisation.
-Measured at 65 nodes (2071 far-field nodes, Head 28 in a wear update): see the README's
-Performance section.
+Measured at 65 nodes (2071 far-field nodes, Head 28 in a wear update): see
+docs/performance-log.md, session 12.
 """
 
 from __future__ import annotations

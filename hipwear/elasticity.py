@@ -351,7 +351,7 @@ def _geometry_key(geometry: Geometry, material: Material) -> tuple[float, ...]:
 # scipy.fft's own transforms (pocketfft) called without the public wrappers: their dispatch, the
 # zero-padded copies and the fresh outputs cost as much as the transforms at 65 nodes.  Session 19,
 # one deformation (before the 2n - 2 length): 0.65 -> 0.49 ms at 65 nodes, 1.9 -> 1.25 ms at 129;
-# the same bits (README, Performance).  A private module, so it is used only after it reproduced
+# the same bits (docs/performance-log.md).  A private module, so it is used only after it reproduced
 # the public path exactly on a test field (:func:`_direct_fft_works`); any other scipy falls back
 # to the public wrappers.
 try:  # pragma: no cover - depends on the installed scipy

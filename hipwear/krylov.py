@@ -12,7 +12,7 @@ residual inside a cycle and then the true one after it with one more operator ap
 needs ``b - A x0`` for a nonzero start.  For the Newton directions of the EHL solver, whose
 preconditioner is nearly exact (1-3 iterations), that made 9.4 operator and 6.8 preconditioner
 applications per solve where this needs 2-4 of each (65 nodes, Head 28, a wear update:
-measured, see the README's Performance section).
+measured, see docs/performance-log.md, session 12).
 """
 
 from __future__ import annotations

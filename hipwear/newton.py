@@ -190,7 +190,8 @@ class NewtonSolver:
         assembled: list[sp.csr_matrix] = []
         interior = self.interior  # the closure must not hold the solver: the kept preconditioner
         # holds this linearisation, and a cycle solver -> preconditioner -> closure -> solver would
-        # keep every step's factorisations alive until Python's cyclic collector ran (README)
+        # keep every step's factorisations alive until Python's cyclic collector ran
+        # (docs/performance-log.md, session 17)
 
         def local_jacobian() -> sp.csr_matrix:
             # assembled only when a preconditioner is built or updated (once): GMRES applies the

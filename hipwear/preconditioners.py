@@ -214,7 +214,7 @@ class PreconditionerBuilder:
         when the updated matrix is near singular.  With a window-proportional limit instead
         (window/25: 5-11 nodes at 65, 20-38 at 129) the solves of the larger updates cost about
         the builds they saved at 129 nodes, and the stored columns raised the peak memory there
-        by 9 % (README, session 15).
+        by 9 % (docs/performance-log.md, session 15).
         """
         precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
         if window is None or kind is None or built is None:

@@ -576,7 +576,7 @@ def test_a_newton_solver_and_its_preconditioner_are_freed_without_the_cyclic_col
     """The kept dense-window preconditioner holds the linearisation it was built from; nothing in
     that chain may point back at the solver.  A cycle there kept every time step's factorisations
     alive until Python's cyclic collector happened to run (session 17: a 257-node wear update
-    peaked at 2.96 GB instead of 1.48 GB; README, Performance)."""
+    peaked at 2.96 GB instead of 1.48 GB; docs/performance-log.md)."""
     import gc
     import weakref
 
@@ -641,7 +641,7 @@ def test_a_stale_dense_window_preconditioner_gets_one_short_gmres_cycle_before_t
     """A preconditioner stored by another operating point (as after a wear update, or a step of
     the previous cycle that has moved) is tried for one GMRES cycle of ``_STALE_DENSE`` (10)
     iterations, then rebuilt and stored; the direction is the fresh build's to GMRES accuracy.
-    (It used to get three such cycles, 30 iterations: README, session 18.)"""
+    (It used to get three such cycles, 30 iterations: docs/performance-log.md, session 18.)"""
     from hipwear.ehl import _prolong
     from hipwear.newton import _STALE_DENSE, NewtonSolver, contact_window
     from hipwear.preconditioners import SolveMemory

@@ -393,7 +393,7 @@ def test_a_wear_update_leaves_no_solver_to_the_cyclic_collector() -> None:
     What Python's cyclic collector has to find after a wear update (run with the collector off)
     holds no solver object: a reference cycle through a solver kept each step's factorisations
     alive until the collector happened to run (session 17: a 257-node wear update peaked at
-    2.96 GB instead of 1.48 GB; README, Performance).
+    2.96 GB instead of 1.48 GB; docs/performance-log.md).
     """
     import gc
 

@@ -133,7 +133,7 @@ def test_a_long_interval_flattens_the_deposit_and_keeps_cup_and_head_volumes_equ
 def test_rounding_level_pressures_at_the_contact_edge_do_not_change_the_update(cycle: dict[str, Any]) -> None:
     """Pressures below CONTACT_PRESSURE times the step's p_max (what Newton leaves at a few fluid
     nodes of a cavitation front) are no contact: the same maps and pressure change as without
-    them, where counting them (the test p > 0) would move the update (README, session 20)."""
+    them, where counting them (the test p > 0) would move the update (docs/performance-log.md, session 20)."""
     from hipwear.wear_update import CONTACT_PRESSURE
 
     base = _update(cycle, 100_000)
