@@ -178,7 +178,19 @@ def _run_wear(args: argparse.Namespace) -> int:
         )
     if args.resume:
         sim = load_simulation(args.out, cycles=args.cycles)
-        print(f"hipwear run: resuming {args.out} at {sim.cycles:,} of {sim.settings.cycles:,} cycles")
+        done = sim.file_history[-1]
+        if done.cycles >= sim.settings.cycles:
+            print(
+                f"hipwear run: {args.out} is complete ({done.cycles:,} of {sim.settings.cycles:,} cycles); "
+                "nothing to resume (raise --cycles to go on)"
+            )
+            return 0
+        print(f"hipwear run: resuming {args.out} at {done.cycles:,} of {sim.settings.cycles:,} cycles")
+        if len(sim.history) < len(sim.file_history):
+            print(
+                f"hipwear run: updates {len(sim.history) + 1}-{len(sim.file_history)} are repeated first "
+                "(they shared stored preconditioners with the updates before; the file keeps them meanwhile)"
+            )
     else:
         params, wear, settings = _wear_params(args)
         check_writable(args.out, force=args.force)
@@ -194,7 +206,8 @@ def _run_wear(args: argparse.Namespace) -> int:
 
     try:
         for snap in sim.snapshots():
-            write_results(sim, args.out)
+            if len(sim.history) >= len(sim.file_history):  # the file holds the repeated ones already
+                write_results(sim, args.out)
             progress.show(snap.cycles, snap.wear_rate_mm3_per_MC, snap.volume_cup_m3 * 1e9)
     except KeyboardInterrupt:
         progress.close()

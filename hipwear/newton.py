@@ -112,14 +112,14 @@ class NewtonSolver:
         self.interior = prob.interior
         self.builder = PreconditionerBuilder(prob)
         self.idx_of = self.builder.idx_of
-        self._cache: KeptPreconditioner | None = None
         memory, key = prob.memory, prob.memory_key
         self._memory = memory if memory is not None and key is not None else None
         self._key = key
-        stored = None if self._memory is None else self._memory.preconditioner(key)
-        if stored is not None:
-            # window and kinds unknown (None): kept while GMRES stays fast (see _preconditioner)
-            self._cache = KeptPreconditioner(stored)
+        # the preconditioner the same step stored in an earlier cycle (see _preconditioner)
+        self._cache: KeptPreconditioner | None = (
+            None if self._memory is None else self._memory.preconditioner(key)
+        )
+        self._stored = self._cache is not None  # the cache is the memory's (until a rebuild)
         self.gmres_iterations = 0
         self.rebuilds = 0
         # the film change dH of the last Newton direction (n, n), from GMRES (None: not known)
@@ -287,11 +287,10 @@ class NewtonSolver:
         else:
             sol, info = run_gmres(40, 4)
         self.gmres_iterations = count[0]
-        if self._memory is not None and self._cache is not None and self._cache.window is None:
-            if count[0] > _STORED_REBUILD:
-                # stale (built at another iterate or before the state moved): the next Newton
-                # iteration, or else the same step of the next cycle, builds and stores a fresh one
-                self._memory.discard(self._key)
+        if self._memory is not None and self._stored and count[0] > _STORED_REBUILD:
+            # stale (built at another iterate or before the state moved): the next Newton
+            # iteration, or else the same step of the next cycle, builds and stores a fresh one
+            self._memory.discard(self._key)
         dp = np.zeros(n2)
         dp[self.interior] = sol[:m]
         change = film_change[0]
@@ -309,35 +308,48 @@ class NewtonSolver:
         nodes changed kind since its build (beyond ``window.size // _KIND_CHANGES``), their rows
         are replaced (``PreconditionerBuilder.row_updated``) or, for more than
         ``hipwear.preconditioners._ROW_UPDATE_MAX`` of them, it is rebuilt.
-        One stored by the same step of the previous cycle (:class:`SolveMemory`; its window and
-        kinds are not kept) is used while GMRES needs at most ``_STORED_REBUILD`` iterations
-        (:meth:`newton_direction` drops it from the memory otherwise).
+        One stored by the same step of an earlier cycle (:class:`SolveMemory`, with the window,
+        kinds and linearisation of its build) is used, its rows replaced alike, whatever the
+        window is now, while GMRES needs at most ``_STORED_REBUILD`` iterations
+        (:meth:`newton_direction` drops it from the memory otherwise).  Without the row updates
+        (session 26) a preconditioner of the update before needed 3-12 GMRES iterations at about
+        a third of a late 65-node update's steps, about one per node that changed kind since
+        (1-18 nodes: the cavitation boundary and the floor move with the wear); with them a
+        late update rebuilds 2-20 of its 100 (session 27).
         """
         cached = self._cache
         if cached is not None:
-            if cached.window is None or cached.kind is None:
-                if self.gmres_iterations <= _STORED_REBUILD:
-                    return cached.precond
-            elif self.gmres_iterations <= _GMRES_REBUILD and np.array_equal(cached.window, window):
+            if self._stored:  # built in an earlier cycle: its window may differ by a few nodes
+                usable = self.gmres_iterations <= _STORED_REBUILD
+            else:
+                usable = (
+                    self.gmres_iterations <= _GMRES_REBUILD
+                    and cached.window is not None
+                    and np.array_equal(cached.window, window)
+                )
+            if usable:
+                if cached.window is None or cached.kind is None or (self._stored and cached.lin is None):
+                    return cached.precond  # nothing known to compare (or no rows to replace)
                 flips = np.flatnonzero(cached.kind != it.kind)
-                if flips.size <= max(1, window.size // _KIND_CHANGES):
+                if flips.size <= max(1, cached.window.size // _KIND_CHANGES):
                     return cached.precond
                 updated = self.builder.row_updated(cached, lin, flips, it.kind)
                 if updated is not None:
                     if self._memory is not None:
-                        # the last iteration's preconditioner is what the next cycle's step reuses
-                        self._memory.store_preconditioner(self._key, updated)
+                        # its size now (the row update's columns are kept with it)
+                        self._memory.store_preconditioner(self._key, cached)
                     return updated
         kept_lin = None  # the rows a row update replaces: the dense-window preconditioner's only
         if window.size > _DENSE_WINDOW_MAX:
             precond = self.builder.semi_system(lin, it.kind)
         else:
             precond = self.builder.dense_window(lin, it.kind, window)
-            kept_lin = lin
+            kept_lin = lin.for_row_updates()
         self._cache = KeptPreconditioner(precond, window.copy(), it.kind.copy(), kept_lin)
+        self._stored = False
         self.rebuilds += 1
         if self._memory is not None:
-            self._memory.store_preconditioner(self._key, precond)
+            self._memory.store_preconditioner(self._key, self._cache)
         return precond
 
     def _apply_jacobian(

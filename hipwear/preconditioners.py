@@ -59,36 +59,42 @@ MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing un
 class SolveMemory:
     """What a sequence of related solves may reuse: the same time step of successive gait cycles.
 
-    Each entry, under a key (the step index), holds the factorised preconditioner of the last
-    Newton iteration of that solve (or its row update, :meth:`PreconditionerBuilder.row_updated`)
-    and its reference merit (the convergence scale,
+    Each entry, under a key (the step index), holds the preconditioner of the last build of that
+    step's solves, with the window, node kinds and (trimmed) linearisation it was built at
+    (:class:`KeptPreconditioner`), and its reference merit (the convergence scale,
     :meth:`hipwear.newton.NewtonSolver.reference_merit`).  In a periodic cycle the Jacobian of
     step k barely changes from one cycle to the next, so the stored factorisation preconditions
     the next cycle's step k as well as a fresh one (measured, 129 nodes: 0.21 GMRES iterations per
-    Newton iteration either way) and its build (about 60 % of a warm step) is saved.  A stale
-    preconditioner only costs GMRES iterations, never accuracy (GMRES runs on the exact
-    Jacobian); one that needed more than ``hipwear.newton._STORED_REBUILD`` of them is dropped,
-    and the next build (the next Newton iteration, or the same step of the next cycle) is stored
-    instead.
+    Newton iteration either way) and its build (about 60 % of a warm step) is saved; the nodes
+    whose kind changed since the build get their rows replaced
+    (:meth:`PreconditionerBuilder.row_updated`).  A stale preconditioner only costs GMRES
+    iterations, never accuracy (GMRES runs on the exact Jacobian); one that needed more than
+    ``hipwear.newton._STORED_REBUILD`` of them is dropped, and the next build (the next Newton
+    iteration, or the same step of the next cycle) is stored instead.
 
-    The owner clears the memory whenever the geometry changes (the transient driver does at the
-    start of every :meth:`~hipwear.transient.CycleSolver.run`, i.e. after every wear update), so a
-    resumed run repeats an uninterrupted one exactly.
+    The owner decides what survives a change of geometry: the transient driver clears the memory
+    at the start of every :meth:`~hipwear.transient.CycleSolver.run` unless asked to keep it
+    (``keep_memory``: :class:`hipwear.Simulation` keeps it across a few wear updates, its
+    preconditioner lineage, and resumes a run from the lineage's start, so that a resumed run
+    repeats an uninterrupted one exactly); the reference merits are cleared at every run (they
+    depend on the wear gap).
 
     Parameters
     ----------
     budget_mb : float
-        Largest total size of the stored factorisations (MB); entries that would exceed it are not
-        stored (those steps then build their preconditioner every cycle).  Measured per gait
-        cycle of 100 steps (Head 28): 0.12 GB at 65 nodes, 0.97 GB at 129 (about 8 times more per
-        grid doubling: the dense Schur complement grows with the square of the contact's nodes).
+        Largest total size of the stored preconditioners (MB, :attr:`KeptPreconditioner.nbytes`
+        when stored); entries that would exceed it are not stored (those steps then build their
+        preconditioner every cycle).  Measured per gait cycle of 100 steps (Head 28): 0.12 GB at
+        65 nodes, 0.97 GB at 129 (about 8 times more per grid doubling: the dense Schur complement
+        grows with the square of the contact's nodes).
     """
 
     def __init__(self, budget_mb: float = MEMORY_BUDGET_MB) -> None:
         if not (math.isfinite(budget_mb) and budget_mb >= 0):
             raise InvalidParameterError(f"budget_mb = {budget_mb!r} must be a non-negative number of MB")
         self.budget_bytes = int(budget_mb * 1e6)
-        self._preconditioners: dict[Any, Preconditioner] = {}
+        self._preconditioners: dict[Any, KeptPreconditioner] = {}
+        self._sizes: dict[Any, int] = {}
         self._references: dict[Any, float] = {}
         self.nbytes = 0
 
@@ -98,25 +104,31 @@ class SolveMemory:
     def clear(self) -> None:
         """Forget everything (the geometry changed)."""
         self._preconditioners.clear()
+        self._sizes.clear()
         self._references.clear()
         self.nbytes = 0
 
-    def preconditioner(self, key: Any) -> Preconditioner | None:
+    def clear_references(self) -> None:
+        """Forget the reference merits only (the geometry changed; the preconditioners stay)."""
+        self._references.clear()
+
+    def preconditioner(self, key: Any) -> KeptPreconditioner | None:
         """Return the stored preconditioner of ``key`` (None if there is none)."""
         return self._preconditioners.get(key)
 
-    def store_preconditioner(self, key: Any, precond: Preconditioner) -> None:
-        """Keep ``precond`` under ``key`` (replacing the old one) if the budget allows."""
+    def store_preconditioner(self, key: Any, kept: KeptPreconditioner) -> None:
+        """Keep ``kept`` under ``key`` if the budget allows (replacing the old one, or re-sized)."""
         self.discard(key)
-        if self.nbytes + precond.nbytes <= self.budget_bytes:
-            self._preconditioners[key] = precond
-            self.nbytes += precond.nbytes
+        size = kept.nbytes
+        if self.nbytes + size <= self.budget_bytes:
+            self._preconditioners[key] = kept
+            self._sizes[key] = size
+            self.nbytes += size
 
     def discard(self, key: Any) -> None:
         """Forget the preconditioner of ``key`` (it no longer preconditions well)."""
-        old = self._preconditioners.pop(key, None)
-        if old is not None:
-            self.nbytes -= old.nbytes
+        if self._preconditioners.pop(key, None) is not None:
+            self.nbytes -= self._sizes.pop(key)
 
     def reference(self, key: Any) -> float | None:
         """Return the stored reference merit of ``key`` (None if there is none)."""
@@ -141,15 +153,60 @@ class Linearisation:
     vals: FloatArray
     load_rows: FloatArray
 
+    def for_row_updates(self) -> Linearisation:
+        """Return what a row update reads of this linearisation: the assembled local Jacobian and dr/dH.
+
+        The triplets and load rows (GMRES's products, :meth:`hipwear.newton.NewtonSolver._apply_jacobian`)
+        are left out, so that a preconditioner kept across gait cycles and wear updates holds
+        about half as much (:class:`SolveMemory`).
+        """
+        local = self.local_jacobian()
+        empty = np.zeros(0, dtype=np.int64)
+        return Linearisation(
+            lambda: local,
+            self.d_h,
+            self.fluid_pos,
+            self.cav_pos,
+            self.floor_pos,
+            empty,
+            empty,
+            np.zeros(0),
+            np.zeros((3, 0)),
+        )
+
+    @property
+    def nbytes(self) -> int:
+        """Approximate memory held by the arrays (bytes); the local Jacobian where assembled."""
+        total = sum(
+            a.nbytes
+            for a in (
+                self.fluid_pos,
+                self.cav_pos,
+                self.floor_pos,
+                self.rows_red,
+                self.cols_red,
+                self.vals,
+                self.load_rows,
+            )
+        )
+        mats = [self.d_h]
+        if not self.rows_red.size:  # trimmed (for_row_updates): the local Jacobian is held
+            mats.append(self.local_jacobian())
+        for mat in mats:
+            total += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
+        return int(total)
+
 
 @dataclass
 class KeptPreconditioner:
     """The preconditioner a Newton solve keeps, with what it was built at.
 
-    ``window`` and ``kind`` are None for one stored by the same step of the previous cycle, and
-    ``lin`` (the linearisation it was built from) is None for that one and for the semi-system.
-    ``columns`` holds the solves M^-1 e_i of its row updates (:meth:`PreconditionerBuilder.row_updated`) and
-    ``border_mask`` the column mask of their rows outside the window.
+    ``window`` and ``kind`` are None only where they are not known (a preconditioner handed in
+    by the caller), and ``lin`` (the linearisation it was built from, trimmed to what a row
+    update reads: :meth:`Linearisation.for_row_updates`) is None for the semi-system, whose rows
+    are not replaced.  ``columns`` holds the solves M^-1 e_i of its row updates
+    (:meth:`PreconditionerBuilder.row_updated`) and ``border_mask`` the column mask of their rows
+    outside the window; both grow with the row updates (kept with it across cycles).
     """
 
     precond: Preconditioner
@@ -158,6 +215,17 @@ class KeptPreconditioner:
     lin: Linearisation | None = None
     columns: dict[int, FloatArray] = field(default_factory=dict)
     border_mask: sp.csr_matrix | None = None
+
+    @property
+    def nbytes(self) -> int:
+        """Approximate memory held (bytes): factorisation, linearisation and row-update columns."""
+        total = self.precond.nbytes + sum(c.nbytes for c in self.columns.values())
+        for arr in (self.window, self.kind):
+            if arr is not None:
+                total += arr.nbytes
+        if self.lin is not None:
+            total += self.lin.nbytes
+        return int(total)
 
 
 class PreconditionerBuilder:

@@ -13,11 +13,14 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
   ``mean_film`` (nm);
 * over (``cycle``, ``step``): ``h_min``, ``h_central`` (nm), ``p_max`` (MPa), ``load_error``,
   ``floor_fraction``, ``iterations``, and ``eccentricity`` (um, with ``component``);
-* ``restart_*``: the state the next update starts from, in SI units and full precision, so
-  that ``--resume`` repeats an uninterrupted run exactly (``restart_prior_*``, from the second
+* ``restart_*``: the state a resumed run starts from, in SI units and full precision, so that
+  ``--resume`` repeats an uninterrupted run exactly: the state after update ``restart_update``
+  (the start of the current preconditioner lineage, :mod:`hipwear.simulation`; the updates
+  after it are repeated on resume, as they reused that lineage's preconditioners; schema 1
+  files hold the state after their last update) and ``restart_prior_*``, from the second
   update on: what the extrapolated warm start reads of the update before,
-  :meth:`hipwear.simulation.Simulation.warm_start`; a file without them resumes with the
-  plain warm start for one update); ``gait_table``: the gait profile used;
+  :meth:`hipwear.simulation.Simulation.warm_start` (a file without them resumes with the plain
+  warm start for one update); ``gait_table``: the gait profile used;
 * attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
   ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
 
@@ -34,6 +37,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import logging
 import math
 import os
 from pathlib import Path
@@ -52,6 +56,8 @@ from .params import HipParams
 from .simulation import CycleWear, PriorCycle, RestartState, Simulation, Snapshot
 from .wear_params import RunSettings, WearLaw
 
+log = logging.getLogger(__name__)
+
 __all__ = [
     "SCHEMA_VERSION",
     "check_writable",
@@ -61,7 +67,9 @@ __all__ = [
     "write_results",
 ]
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
+# versions this code reads: 1 (the restart state is the last update's) and 2 (``restart_update``)
+_READABLE_VERSIONS = ("1", "2")
 _GAIT_COLUMNS = ["t", "Fx", "Fy", "Fz", "FE", "AA", "IE"]
 
 
@@ -180,7 +188,8 @@ def to_dataset(sim: Simulation) -> xr.Dataset:
 
 
 def _restart_vars(sim: Simulation) -> dict[str, xr.Variable]:
-    restart = sim.restart
+    start = sim.resume_state()
+    restart = start.restart
     assert restart is not None
     steps = restart.steps
     doc = "restart state (SI, full precision): "
@@ -200,8 +209,13 @@ def _restart_vars(sim: Simulation) -> dict[str, xr.Variable]:
         "restart_h_min": xr.Variable(("step",), [s.h_min_m for s in steps], {"units": "m"}),
         "restart_h_central": xr.Variable(("step",), [s.h_central_m for s in steps], {"units": "m"}),
         "restart_cycle_volume": xr.Variable((), restart.cycle_volume_m3, {"units": "m^3"}),
-        "restart_depth_cup": xr.Variable(("theta", "phi"), sim.state.cup_depth, {"units": "m"}),
-        "restart_depth_head": xr.Variable(("theta_head", "phi_head"), sim.state.head_depth, {"units": "m"}),
+        "restart_depth_cup": xr.Variable(("theta", "phi"), start.cup_depth, {"units": "m"}),
+        "restart_depth_head": xr.Variable(("theta_head", "phi_head"), start.head_depth, {"units": "m"}),
+        "restart_update": xr.Variable(
+            (),
+            np.int64(start.updates),
+            {"long_name": "updates done at the restart state (a resume repeats those after it)"},
+        ),
     } | _prior_vars(restart.prior)
 
 
@@ -293,10 +307,10 @@ def open_results(path: str | Path) -> xr.Dataset:
     version = loaded.attrs.get("schema_version")
     if version is None:
         raise ResultsFileError(f"{source} is not a hipwear results file (no schema_version attribute)")
-    if str(version) != SCHEMA_VERSION:
+    if str(version) not in _READABLE_VERSIONS:
         raise ResultsFileError(
             f"{source} has results schema version {version}; "
-            f"this hipwear ({__version__}) reads version {SCHEMA_VERSION}"
+            f"this hipwear ({__version__}) reads versions {', '.join(_READABLE_VERSIONS)}"
         )
     return loaded
 
@@ -366,6 +380,12 @@ def _history(ds: xr.Dataset) -> list[Snapshot]:
 
 def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
     """Rebuild a :class:`Simulation` from a results file, ready to continue (``--resume``).
+
+    The simulation is put in the file's restart state, the state after update
+    ``restart_update``: the start of the run's last preconditioner lineage
+    (:mod:`hipwear.simulation`).  Its next updates repeat the file's later ones (to the bits, as
+    the uninterrupted run computed them; :attr:`Simulation.file_history` holds the file's
+    snapshots) before the run goes on, so that a resumed run equals an uninterrupted one.
 
     Parameters
     ----------
@@ -440,11 +460,26 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
             start_film=ds["restart_prior_start_film"].values,
         )
     restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values), prior)
+    history = _history(ds)
+    # the restart state is that after update ``restart_update`` (schema 1: the last update's)
+    start = int(ds["restart_update"].values) if "restart_update" in ds else len(history)
+    if not 1 <= start <= len(history):
+        raise ResultsFileError(f"{path}: restart_update = {start} outside 1..{len(history)}")
     sim.restore(
-        _history(ds),
+        history[:start],
         ds["restart_depth_cup"].values,
         ds["restart_depth_head"].values,
         restart,
-        float(ds.attrs["seconds"]),
+        history[start - 1].seconds,
     )
+    sim.file_history = history
+    if start < len(history):
+        log.info(
+            "%s: resuming after update %d, the start of its preconditioner lineage; updates %d-%d are "
+            "repeated (they reused its preconditioners) before the run goes on",
+            path,
+            start,
+            start + 1,
+            len(history),
+        )
     return sim

@@ -35,6 +35,17 @@ One geometry update (model.md 7.2, W2-W4; 11 item 4):
    pressure change the deposit itself causes (:mod:`hipwear.wear_update`, linearised backward
    Euler); with ``"explicit"`` they are the periodic cycle's own (model.md W4).
 
+The time steps' preconditioners (:class:`hipwear.ehl.SolveMemory`, grids up to 129 nodes) are
+kept from one update to the next after an update solved in one cycle, for up to
+``RunSettings.preconditioner_lineage`` updates (a *lineage*; 8 by default), their rows replaced
+where a node changed kind since their build; the first update of a lineage builds them afresh.
+Head 28, 65 nodes, late in a 15 MC run (session 27): an update builds 2-20 of its 100
+preconditioners instead of 94-99.  An update's results depend on the preconditioners the
+lineage's earlier updates built, at the level of the Newton tolerance, so results files store
+the state the lineage started from (:meth:`Simulation.resume_state`) rather than the latest,
+and a resumed run repeats the updates since (:func:`hipwear.results.load_simulation`): it then
+equals an uninterrupted run (issue 4, acceptance 5).
+
 With the explicit scheme the wear of the update from N to N + DN is thus the wear of the
 periodic cycle at the geometry of N; ``Snapshot.cycle_wear`` is that cycle's wear either way.
 A failure (a step that does not converge, a cycle that does not become periodic, a non-finite
@@ -75,7 +86,7 @@ from .wear_params import RunSettings, WearLaw
 from .wear_sampling import SAMPLING_BUDGET_MB, SamplingPlans
 from .wear_update import implicit_cycle_wear
 
-__all__ = ["CycleWear", "PriorCycle", "RestartState", "Simulation", "Snapshot"]
+__all__ = ["CycleWear", "LineageStart", "PriorCycle", "RestartState", "Simulation", "Snapshot"]
 
 StepCallback = Callable[[int, int, SteadyResult], None]
 
@@ -217,6 +228,29 @@ class PriorCycle:
         )
 
 
+@dataclass(frozen=True)
+class LineageStart:
+    """The state a preconditioner lineage started from: what a resumed run repeats the lineage from.
+
+    Attributes
+    ----------
+    updates : int
+        Geometry updates done at that state.
+    restart : RestartState or None
+        The restart state then (None before the first update).
+    cup_depth, head_depth : ndarray
+        The accumulated wear depths then (m), exactly.
+    seconds : float
+        Wall time of the run then (s).
+    """
+
+    updates: int
+    restart: RestartState | None = field(repr=False)
+    cup_depth: FloatArray = field(repr=False)
+    head_depth: FloatArray = field(repr=False)
+    seconds: float
+
+
 def _copy_law(wear: WearLaw | None) -> WearLaw:
     return WearLaw() if wear is None else WearLaw.from_dict(wear.to_dict())
 
@@ -298,6 +332,13 @@ class Simulation:
         self.history: list[Snapshot] = []
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
+        # the state the current preconditioner lineage started from, and its updates so far
+        # (0: the next update starts a lineage; module docstring)
+        self.lineage: LineageStart | None = None
+        self._lineage_updates = 0
+        # the snapshots of the results file this simulation was loaded from: its next updates
+        # repeat those after its restart state (hipwear.results.load_simulation)
+        self.file_history: list[Snapshot] = []
         self._worn = False
         self._gaps: dict[float, FloatArray] = {}  # wear gap by time within the cycle, this geometry
         self._cycle_volume = math.nan
@@ -355,8 +396,12 @@ class Simulation:
             self.step_callback(k, cycle, result)
 
     # ------------------------------------------------------------------ one update
-    def run_cycle(self) -> tuple[CycleResult, CycleWear, int]:
+    def run_cycle(self, keep_preconditioners: bool = False) -> tuple[CycleResult, CycleWear, int]:
         """Solve the gait cycle at the current geometry until periodic; return it and its wear.
+
+        ``keep_preconditioners``: start from the time steps' preconditioners the last cycle
+        stored (:meth:`step` decides: the preconditioner lineage of the module docstring); by
+        default nothing stored is reused.
 
         Returns
         -------
@@ -389,7 +434,11 @@ class Simulation:
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
                 result = self.solver.run(
-                    initial=initial, reference=reference, new_geometry=new_geometry, start_film=start_film
+                    initial=initial,
+                    reference=reference,
+                    new_geometry=new_geometry,
+                    start_film=start_film,
+                    keep_memory=keep_preconditioners,
                 )
             except ConvergenceError as exc:
                 raise SimulationError(
@@ -495,7 +544,8 @@ class Simulation:
                 f"the simulation is finished: {self.cycles:g} of {self.settings.cycles:g} cycles done"
             )
         t0 = time.perf_counter()
-        result, wear, solved = self.run_cycle()
+        keep = self._continues_lineage()
+        result, wear, solved = self.run_cycle(keep_preconditioners=keep)
         record = result.last
         finite = all(
             np.all(np.isfinite(a))
@@ -516,9 +566,22 @@ class Simulation:
                 raise SimulationError(
                     f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
                 ) from exc
+            lineage_cup, lineage_head = self.state.cup_depth.copy(), self.state.head_depth.copy()
             self.state.update(cup, head, interval)
         else:
+            lineage_cup, lineage_head = self.state.cup_depth.copy(), self.state.head_depth.copy()
             self.state.update(wear.cup, wear.head, interval)
+        if keep:
+            self._lineage_updates += 1
+        else:  # this update started a lineage: the state it started from
+            self.lineage = LineageStart(
+                len(self.history),
+                self.restart,
+                lineage_cup,
+                lineage_head,
+                self.history[-1].seconds if self.history else self.seconds_before,
+            )
+            self._lineage_updates = 1
         self._worn = True
         self._gaps.clear()
         before = self.restart
@@ -546,6 +609,22 @@ class Simulation:
         )
         self.history.append(snapshot)
         return snapshot
+
+    def _continues_lineage(self) -> bool:
+        """Whether the next update keeps the preconditioners of the last (module docstring).
+
+        Yes after an update solved in one cycle, while the lineage has fewer than
+        ``settings.preconditioner_lineage`` updates and the solver's memory can store any.
+        """
+        last = self.history[-1] if self.history else None
+        return (
+            0 < self._lineage_updates < self.settings.preconditioner_lineage
+            and last is not None
+            and last.cycles_solved == 1
+            and self.lineage is not None
+            and self.lineage.restart is not None
+            and self.solver.memory.budget_bytes > 0
+        )
 
     def snapshots(self) -> Iterator[Snapshot]:
         """Yield a :class:`Snapshot` after every geometry update until finished.
@@ -592,3 +671,30 @@ class Simulation:
         self._worn = bool(history)
         self._gaps.clear()
         self.seconds_before = float(seconds)
+        # nothing stored: the next update starts a lineage, as it did in the run saved
+        self.lineage = LineageStart(
+            len(self.history),
+            restart,
+            self.state.cup_depth.copy(),
+            self.state.head_depth.copy(),
+            self.history[-1].seconds if self.history else float(seconds),
+        )
+        self._lineage_updates = 0
+
+    def resume_state(self) -> LineageStart:
+        """Return the state a results file keeps for a resume: the start of the current lineage.
+
+        The preconditioners of a lineage's updates carry over from one to the next and are not
+        saved, so a resumed run starts from the lineage's first state and repeats its updates
+        (module docstring).  Where the next update starts a lineage anyway, the latest state.
+        """
+        start = self.lineage
+        if self._continues_lineage() and start is not None:
+            return start
+        return LineageStart(
+            len(self.history),
+            self.restart,
+            self.state.cup_depth,
+            self.state.head_depth,
+            self.history[-1].seconds if self.history else self.seconds_before,
+        )

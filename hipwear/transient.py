@@ -216,8 +216,9 @@ class CycleSolver:
         next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes 50-75 % of the
         time, measured); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
         0.12 GB at 65, 0.97 GB at 129), off above (about 8 GB at 257).  The memory is cleared at
-        the start of every :meth:`run`.  The coarse cycle of a grid-sequenced cold start keeps at
-        most ``COARSE_MEMORY_BUDGET_MB`` (768 MB), which bounds the peak of a 257-node cold start.
+        the start of every :meth:`run` unless it is asked to keep it (``keep_memory``).  The
+        coarse cycle of a grid-sequenced cold start keeps at most ``COARSE_MEMORY_BUDGET_MB``
+        (768 MB), which bounds the peak of a 257-node cold start.
     """
 
     def __init__(
@@ -322,6 +323,7 @@ class CycleSolver:
         *,
         new_geometry: bool = False,
         start_film: FloatArray | None = None,
+        keep_memory: bool = False,
     ) -> CycleResult:
         """Compute cycles until periodic.
 
@@ -346,6 +348,15 @@ class CycleSolver:
             place of the film of ``initial``'s step ``warm_start_step - 1``.  A prediction of
             the new geometry's periodic state there (:class:`hipwear.Simulation` extrapolates it
             over the last two updates).  Needs ``initial``.
+        keep_memory : bool
+            Keep the preconditioners the last run stored (:attr:`memory`) for this run's steps,
+            though the geometry (wear gap) changed since: they precondition the same steps after a
+            small wear update nearly as well (their rows replaced where a node changed kind,
+            :meth:`hipwear.newton.NewtonSolver._preconditioner`).  The results then depend, at
+            the level of the Newton tolerance, on the runs before that stored them: a caller that
+            must repeat a run exactly repeats the runs since the memory was last cleared
+            (:class:`hipwear.Simulation` does on resume).  False (default): nothing stored is
+            reused.  The reference merits are recomputed either way (they depend on the gap).
 
         Returns
         -------
@@ -359,9 +370,12 @@ class CycleSolver:
         """
         t_start = time.perf_counter()
         n = self.n_steps
-        # the geometry (wear gap) may have changed since the last run: nothing stored is reused,
-        # so a resumed wear run repeats an uninterrupted one exactly
-        self.memory.clear()
+        # the geometry (wear gap) may have changed since the last run: nothing stored is reused
+        # unless the caller keeps the preconditioners (and repeats their history on resume)
+        if keep_memory:
+            self.memory.clear_references()
+        else:
+            self.memory.clear()
         if initial is not None and (len(initial) != n or initial[0].grid.n != self.grid.n):
             raise InvalidParameterError(
                 f"initial must hold {n} steps on the {self.grid.n}-node grid, got {len(initial)} steps"

@@ -134,6 +134,7 @@ class RunSettings(ParamsBase):
         "steps": "steps per cycle",
         "max_cycles_per_update": "cycles",
         "periodic_tolerance": "",
+        "preconditioner_lineage": "updates",
     }
 
     cycles = param.Integer(
@@ -156,4 +157,12 @@ class RunSettings(ParamsBase):
         bounds=(1e-6, 0.5),
         doc="Relative change of h_min(t) and of the per-cycle wear between consecutive cycles "
         "that counts as periodic (model.md 11 item 4: 1 %).",
+    )
+    preconditioner_lineage = param.Integer(
+        8,
+        bounds=(1, 1000),
+        doc="Wear updates that may reuse the time steps' preconditioners stored by the first of "
+        "them (each after an update solved in one cycle; 1: every update builds its own). "
+        "A resumed run repeats the updates since the start of the last such lineage, so that it "
+        "equals an uninterrupted one (hipwear.Simulation).",
     )

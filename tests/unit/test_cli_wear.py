@@ -101,6 +101,10 @@ def test_run_report_and_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["report", str(out)]) == 0
     text = capsys.readouterr().out
     assert "300,000 cycles (complete)" in text and "max depth" in text
+    # a complete file: nothing to resume, the file untouched
+    written = out.stat().st_mtime_ns
+    assert main(["run", "--out", str(out), "--resume", "--quiet"]) == 0
+    assert "is complete" in capsys.readouterr().out and out.stat().st_mtime_ns == written
     figure = tmp_path / "curves.png"
     assert main(["report", str(out), str(out), "--plot", str(figure)]) == 0
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -637,14 +637,17 @@ def test_the_single_precision_dense_block_preconditions_as_the_double_one(
         assert rel < 1e-4
 
 
-def test_a_stale_dense_window_preconditioner_gets_one_short_gmres_cycle_before_the_rebuild() -> None:
+def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a_short_gmres_cycle() -> None:
     """A preconditioner stored by another operating point (as after a wear update, or a step of
-    the previous cycle that has moved) is tried for one GMRES cycle of ``_STALE_DENSE`` (10)
-    iterations, then rebuilt and stored; the direction is the fresh build's to GMRES accuracy.
-    (It used to get three such cycles, 30 iterations: docs/performance-log.md, session 18.)"""
+    the previous cycle that has moved) is compared with the iterate first: where more nodes
+    changed kind since its build than a row update replaces (``_ROW_UPDATE_MAX``) it is rebuilt
+    before GMRES starts; else it is tried for one GMRES cycle of ``_STALE_DENSE`` (10)
+    iterations, then rebuilt and stored.  Either way the direction is the fresh build's to GMRES
+    accuracy.  (Session 18 gave a stale one three such cycles, 30 iterations; session 27 added
+    the kind comparison: docs/performance-log.md.)"""
     from hipwear.ehl import _prolong
     from hipwear.newton import _STALE_DENSE, NewtonSolver, contact_window
-    from hipwear.preconditioners import SolveMemory
+    from hipwear.preconditioners import _ROW_UPDATE_MAX, SolveMemory
     from hipwear.steady_problem import row_scaling
 
     prob, fresh_solver, it = _prolonged(33)
@@ -665,17 +668,27 @@ def test_a_stale_dense_window_preconditioner_gets_one_short_gmres_cycle_before_t
     it_light = light_solver.evaluate(p_light, x_light, sigma_light)
     light_solver.newton_direction(it_light, window, rtol=1e-3, sigma=sigma_light)
     stale = memory.preconditioner(7)
-    assert stale is not None
+    assert stale is not None and stale.kind is not None and stale.lin is not None
+    assert np.count_nonzero(stale.kind != it.kind) > _ROW_UPDATE_MAX
 
-    prob.memory, prob.memory_key = memory, 7
-    solver = NewtonSolver(prob)
-    dp, dx = solver.newton_direction(it, window, rtol=1e-6, sigma=sigma)
-    assert solver.rebuilds == 1, "the stale preconditioner failed and was rebuilt"
-    assert solver.gmres_iterations == _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
-    assert memory.preconditioner(7) is not stale
-    scale = float(np.abs(dp_fresh).max())
-    np.testing.assert_allclose(dp, dp_fresh, atol=1e-5 * scale)
-    np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
+    def direction_from(stored: object) -> NewtonSolver:
+        memory.store_preconditioner(7, stored)  # type: ignore[arg-type]
+        prob.memory, prob.memory_key = memory, 7
+        solver = NewtonSolver(prob)
+        dp, dx = solver.newton_direction(it, window, rtol=1e-6, sigma=sigma)
+        assert solver.rebuilds == 1, "the stale preconditioner was rebuilt"
+        assert memory.preconditioner(7) is not stored, "and the fresh one stored"
+        scale = float(np.abs(dp_fresh).max())
+        np.testing.assert_allclose(dp, dp_fresh, atol=1e-5 * scale)
+        np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
+        return solver
+
+    # the light load's kinds differ at many nodes: rebuilt at once
+    assert direction_from(stale).gmres_iterations == fresh
+    # the same factorisation under the iterate's own kinds: nothing to replace, so GMRES tries it
+    assert direction_from(replace(stale, kind=it.kind.copy())).gmres_iterations == (
+        _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
+    )
 
 
 def test_a_newton_direction_carries_its_film_change_and_line_search_films_follow_from_it() -> None:

@@ -268,6 +268,48 @@ def test_resume_repeats_the_uninterrupted_run(finished: tuple[Simulation, Path])
     assert_same_results(to_dataset(full), to_dataset(resumed))
 
 
+SHORT = 10_000  # an update interval after which 33-node updates take one cycle from the third on
+
+
+def _lineage_run(lineage: int, updates: int = 7) -> Simulation:
+    return Simulation(
+        _params(),
+        WearLaw(update_interval=SHORT),
+        RunSettings(cycles=updates * SHORT, steps=STEPS, preconditioner_lineage=lineage),
+    )
+
+
+def test_a_resumed_run_repeats_the_preconditioner_lineage_it_stopped_in(tmp_path: Path) -> None:
+    """Acceptance 5 with preconditioners kept across updates (the lineage, hipwear.simulation):
+    the file stores the state the lineage started from (``restart_update``), and a run resumed
+    from the file of any update repeats the updates since and ends equal to the uninterrupted
+    run (1e-9), its repeated updates equal to the file's.  Kept preconditioners change the
+    results at the Newton tolerance (a run without them differs, by less than 1e-5), which is
+    why the lineage is repeated rather than resumed with nothing stored."""
+    full = _lineage_run(3)
+    restart_updates = []
+    for snap in full.snapshots():
+        write_results(full, tmp_path / f"u{snap.index}.nc")
+        restart_updates.append(int(open_results(tmp_path / f"u{snap.index}.nc")["restart_update"]))
+    assert [s.cycles_solved for s in full.history][2:] == [1] * 5, "one cycle per update from the third"
+    assert all(1 <= r <= k for k, r in enumerate(restart_updates, start=1))
+    assert any(r < k for k, r in enumerate(restart_updates, start=1)), "a lineage was stored"
+    expected = to_dataset(full)
+    for k in range(1, len(restart_updates) + 1):
+        resumed = load_simulation(tmp_path / f"u{k}.nc", cycles=full.settings.cycles)
+        assert len(resumed.history) == restart_updates[k - 1] and len(resumed.file_history) == k
+        for snap in resumed.snapshots():
+            if snap.index <= k:  # a repeated update: as the file has it (units converted there)
+                kept = resumed.file_history[snap.index - 1]
+                assert snap.volume_cup_m3 == pytest.approx(kept.volume_cup_m3, rel=1e-12)
+                assert snap.max_depth_head_m == pytest.approx(kept.max_depth_head_m, rel=1e-12)
+        assert_same_results(expected, to_dataset(resumed))
+    plain = _lineage_run(1)
+    plain.run()
+    change = abs(plain.history[-1].volume_cup_m3 / full.history[-1].volume_cup_m3 - 1.0)
+    assert 1e-13 < change < 1e-5
+
+
 def test_failure_keeps_what_was_computed(
     finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -299,7 +341,7 @@ def test_non_finite_wear_stops_without_updating(
     periodic = CycleResult(
         cycles=(last.cycle,), steps=full.restart.steps, grid=sim.grid, periodic=True, seconds=0.0
     )
-    monkeypatch.setattr(sim, "run_cycle", lambda: (periodic, poisoned, 1))
+    monkeypatch.setattr(sim, "run_cycle", lambda keep_preconditioners=False: (periodic, poisoned, 1))
     with pytest.raises(SimulationError, match="non-finite") as info:
         sim.step()
     assert len(info.value.result) == 2 and sim.cycles == 2 * INTERVAL

@@ -1,11 +1,13 @@
 """Issue 4 acceptance 5: a run killed with SIGKILL and resumed equals an uninterrupted run.
 
-The run is a real ``hipwear run`` process (33 nodes, 10 steps per cycle, 4 updates of 1e5
+The run is a real ``hipwear run`` process (33 nodes, 10 steps per cycle, 20 updates of 1e4
 cycles: small, so the test takes about a minute).  It is killed as soon as its results file
-holds one update, i.e. while it computes the second; the file must still be readable, and
-``--resume`` must end with the same results as an uninterrupted run to a relative 1e-9 (the
-restart state is stored in full precision; the remaining differences are unit-conversion
-rounding, ~1e-16).
+holds three updates, i.e. inside a preconditioner lineage (from the third update on these
+updates take one cycle each and keep the preconditioners of the one before:
+:mod:`hipwear.simulation`); the file must still be readable, and ``--resume`` (which repeats the
+updates since the lineage's start, the file's ``restart_update``) must end with the same results
+as an uninterrupted run to a relative 1e-9 (the restart state is stored in full precision; the
+remaining differences are unit-conversion rounding, ~1e-16).
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ from hipwear.results import open_results
 from tests.results_compare import assert_same_results
 
 FLAGS = [
-    "--preset", "head28", "--grid", "33", "--steps", "10", "--cycles", "4e5",
-    "--update-interval", "1e5", "--quiet",
+    "--preset", "head28", "--grid", "33", "--steps", "10", "--cycles", "2e5",
+    "--update-interval", "1e4", "--quiet",
 ]  # fmt: skip
 
 
@@ -44,10 +46,10 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
     proc = _run(killed)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
-        if killed.exists():
+        if killed.exists() and open_results(killed).sizes["cycle"] >= 3:
             break
         assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-        time.sleep(0.05)
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
@@ -56,7 +58,8 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
     except ResultsFileError as exc:  # pragma: no cover - the failure this test exists for
         pytest.fail(f"results file unreadable after SIGKILL: {exc}")
     done = partial.sizes["cycle"]
-    assert 0 < done < 4, "the run was not interrupted"
+    assert 3 <= done < 20, "the run was not interrupted"
+    assert int(partial["restart_update"]) < done, "killed inside a lineage: the resume repeats updates"
 
     resumed = subprocess.run(
         [sys.executable, "-m", "hipwear", "run", "--out", str(killed), "--resume", "--quiet"],
@@ -68,6 +71,6 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
     assert uninterrupted.wait() == 0, uninterrupted.stderr.read().decode() if uninterrupted.stderr else ""
 
     a, b = open_results(full), open_results(killed)
-    assert list(b["cycles"].values) == list(a["cycles"].values) == [100_000, 200_000, 300_000, 400_000]
+    assert list(b["cycles"].values) == list(a["cycles"].values) == list(range(10_000, 200_001, 10_000))
     assert_same_results(a, b)
     assert not list(tmp_path.glob(".*.tmp")), "temporary file left behind"
