@@ -28,7 +28,13 @@ from ._sparse import csr
 from .errors import ConvergenceError
 from .grid import FloatArray
 from .krylov import gmres
-from .preconditioners import KeptPreconditioner, Linearisation, Preconditioner, PreconditionerBuilder
+from .preconditioners import (
+    _STORED_ROW_UPDATE_MAX,
+    KeptPreconditioner,
+    Linearisation,
+    Preconditioner,
+    PreconditionerBuilder,
+)
 from .steady_problem import (
     CAVITATED,
     FLOOR,
@@ -307,7 +313,8 @@ class NewtonSolver:
         so it is kept while GMRES converged quickly last time and the window is unchanged; where
         nodes changed kind since its build (beyond ``window.size // _KIND_CHANGES``), their rows
         are replaced (``PreconditionerBuilder.row_updated``) or, for more than
-        ``hipwear.preconditioners._ROW_UPDATE_MAX`` of them, it is rebuilt.
+        ``hipwear.preconditioners._ROW_UPDATE_MAX`` of them (``_STORED_ROW_UPDATE_MAX`` for a
+        stored one), it is rebuilt.
         One stored by the same step of an earlier cycle (:class:`SolveMemory`, with the window,
         kinds and linearisation of its build) is used, its rows replaced alike, whatever the
         window is now, while GMRES needs at most ``_STORED_REBUILD`` iterations
@@ -333,7 +340,8 @@ class NewtonSolver:
                 flips = np.flatnonzero(cached.kind != it.kind)
                 if flips.size <= max(1, cached.window.size // _KIND_CHANGES):
                     return cached.precond
-                updated = self.builder.row_updated(cached, lin, flips, it.kind)
+                limit = _STORED_ROW_UPDATE_MAX if self._stored else None
+                updated = self.builder.row_updated(cached, lin, flips, it.kind, limit)
                 if updated is not None:
                     if self._memory is not None:
                         # its size now (the row update's columns are kept with it)

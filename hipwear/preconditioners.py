@@ -52,6 +52,10 @@ Preconditioner: TypeAlias = "SchurPreconditioner | RowUpdatedSolver"
 
 _DENSE_BLOCK = 256  # columns per task when the dense elastic block is assembled (two threads)
 _ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
+# ... and of one stored by an earlier cycle or update (SolveMemory), whose build was dearer to
+# repeat than the solves the row update takes; session 27, late 129-node lineage updates resumed
+# at 15 MC (alternating runs of 5): 7.7-8.0 s per update against 9.9-11.0 s with 8
+_STORED_ROW_UPDATE_MAX = 32
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 
@@ -267,7 +271,12 @@ class PreconditionerBuilder:
         return out
 
     def row_updated(
-        self, cached: KeptPreconditioner, lin: Linearisation, flips: np.ndarray, kind_now: np.ndarray
+        self,
+        cached: KeptPreconditioner,
+        lin: Linearisation,
+        flips: np.ndarray,
+        kind_now: np.ndarray,
+        limit: int | None = None,
     ) -> RowUpdatedSolver | None:
         """Return the kept preconditioner with the rows of the nodes ``flips`` made current, or None.
 
@@ -278,16 +287,18 @@ class PreconditionerBuilder:
         floor: the deformation less the self-term the local row holds; cavitated: none).  The
         rows of the nodes that changed kind since the build are replaced by their rows at
         ``lin`` through the Woodbury identity (:mod:`hipwear.row_update`), at one solve with M
-        per changed node.  None (rebuild) when more than ``_ROW_UPDATE_MAX`` nodes changed, or
-        when the updated matrix is near singular.  With a window-proportional limit instead
-        (window/25: 5-11 nodes at 65, 20-38 at 129) the solves of the larger updates cost about
+        per changed node.  None (rebuild) when more than ``limit`` nodes changed (default
+        ``_ROW_UPDATE_MAX``; the caller passes ``_STORED_ROW_UPDATE_MAX`` for a preconditioner
+        stored by an earlier cycle), or when the updated matrix is near singular.  With a
+        window-proportional limit instead (window/25: 5-11 nodes at 65, 20-38 at 129) for the
+        preconditioners kept within a solve the solves of the larger updates cost about
         the builds they saved at 129 nodes, and the stored columns raised the peak memory there
         by 9 % (docs/performance-log.md, session 15).
         """
         precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
         if window is None or kind is None or built is None:
             return None
-        if flips.size > _ROW_UPDATE_MAX:
+        if flips.size > (_ROW_UPDATE_MAX if limit is None else limit):
             return None
         local = built.local_jacobian()
         win_red = self.idx_of[window]

@@ -637,17 +637,21 @@ def test_the_single_precision_dense_block_preconditions_as_the_double_one(
         assert rel < 1e-4
 
 
-def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a_short_gmres_cycle() -> None:
+def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a_short_gmres_cycle(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """A preconditioner stored by another operating point (as after a wear update, or a step of
     the previous cycle that has moved) is compared with the iterate first: where more nodes
-    changed kind since its build than a row update replaces (``_ROW_UPDATE_MAX``) it is rebuilt
-    before GMRES starts; else it is tried for one GMRES cycle of ``_STALE_DENSE`` (10)
-    iterations, then rebuilt and stored.  Either way the direction is the fresh build's to GMRES
-    accuracy.  (Session 18 gave a stale one three such cycles, 30 iterations; session 27 added
-    the kind comparison: docs/performance-log.md.)"""
+    changed kind since its build than a row update of a stored one replaces
+    (``_STORED_ROW_UPDATE_MAX``) it is rebuilt before GMRES starts; else those rows are replaced
+    and it is tried for one GMRES cycle of ``_STALE_DENSE`` (10) iterations, then rebuilt and
+    stored (here it fails: its other rows are the light load's).  Either way the direction is the
+    fresh build's to GMRES accuracy.  (Session 18 gave a stale one three such cycles, 30
+    iterations; session 27 added the kind comparison: docs/performance-log.md.)"""
+    from hipwear import newton
     from hipwear.ehl import _prolong
     from hipwear.newton import _STALE_DENSE, NewtonSolver, contact_window
-    from hipwear.preconditioners import _ROW_UPDATE_MAX, SolveMemory
+    from hipwear.preconditioners import _STORED_ROW_UPDATE_MAX, SolveMemory
     from hipwear.steady_problem import row_scaling
 
     prob, fresh_solver, it = _prolonged(33)
@@ -669,7 +673,8 @@ def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a
     light_solver.newton_direction(it_light, window, rtol=1e-3, sigma=sigma_light)
     stale = memory.preconditioner(7)
     assert stale is not None and stale.kind is not None and stale.lin is not None
-    assert np.count_nonzero(stale.kind != it.kind) > _ROW_UPDATE_MAX
+    changed = int(np.count_nonzero(stale.kind != it.kind))
+    assert 1 < changed <= _STORED_ROW_UPDATE_MAX
 
     def direction_from(stored: object) -> NewtonSolver:
         memory.store_preconditioner(7, stored)  # type: ignore[arg-type]
@@ -683,12 +688,14 @@ def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a
         np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
         return solver
 
-    # the light load's kinds differ at many nodes: rebuilt at once
+    short_cycle = _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
+    # its changed rows replaced, then one short GMRES cycle
+    assert direction_from(stale).gmres_iterations == short_cycle
+    # the same factorisation under the iterate's own kinds: nothing to replace, the same cycle
+    assert direction_from(replace(stale, kind=it.kind.copy())).gmres_iterations == short_cycle
+    # more changed nodes than a row update may replace: rebuilt at once
+    monkeypatch.setattr(newton, "_STORED_ROW_UPDATE_MAX", changed - 1)
     assert direction_from(stale).gmres_iterations == fresh
-    # the same factorisation under the iterate's own kinds: nothing to replace, so GMRES tries it
-    assert direction_from(replace(stale, kind=it.kind.copy())).gmres_iterations == (
-        _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
-    )
 
 
 def test_a_newton_direction_carries_its_film_change_and_line_search_films_follow_from_it() -> None:
