@@ -240,15 +240,12 @@ class LineageStart:
         The restart state then (None before the first update).
     cup_depth, head_depth : ndarray
         The accumulated wear depths then (m), exactly.
-    seconds : float
-        Wall time of the run then (s).
     """
 
     updates: int
     restart: RestartState | None = field(repr=False)
     cup_depth: FloatArray = field(repr=False)
     head_depth: FloatArray = field(repr=False)
-    seconds: float
 
 
 def _copy_law(wear: WearLaw | None) -> WearLaw:
@@ -566,22 +563,16 @@ class Simulation:
                 raise SimulationError(
                     f"update {len(self.history) + 1} (N = {self.cycles:g} cycles): {exc}", list(self.history)
                 ) from exc
-            lineage_cup, lineage_head = self.state.cup_depth.copy(), self.state.head_depth.copy()
-            self.state.update(cup, head, interval)
         else:
-            lineage_cup, lineage_head = self.state.cup_depth.copy(), self.state.head_depth.copy()
-            self.state.update(wear.cup, wear.head, interval)
+            cup, head = wear.cup, wear.head
         if keep:
             self._lineage_updates += 1
         else:  # this update started a lineage: the state it started from
             self.lineage = LineageStart(
-                len(self.history),
-                self.restart,
-                lineage_cup,
-                lineage_head,
-                self.history[-1].seconds if self.history else self.seconds_before,
+                len(self.history), self.restart, self.state.cup_depth.copy(), self.state.head_depth.copy()
             )
             self._lineage_updates = 1
+        self.state.update(cup, head, interval)
         self._worn = True
         self._gaps.clear()
         before = self.restart
@@ -673,11 +664,7 @@ class Simulation:
         self.seconds_before = float(seconds)
         # nothing stored: the next update starts a lineage, as it did in the run saved
         self.lineage = LineageStart(
-            len(self.history),
-            restart,
-            self.state.cup_depth.copy(),
-            self.state.head_depth.copy(),
-            self.history[-1].seconds if self.history else float(seconds),
+            len(self.history), restart, self.state.cup_depth.copy(), self.state.head_depth.copy()
         )
         self._lineage_updates = 0
 
@@ -691,10 +678,4 @@ class Simulation:
         start = self.lineage
         if self._continues_lineage() and start is not None:
             return start
-        return LineageStart(
-            len(self.history),
-            self.restart,
-            self.state.cup_depth,
-            self.state.head_depth,
-            self.history[-1].seconds if self.history else self.seconds_before,
-        )
+        return LineageStart(len(self.history), self.restart, self.state.cup_depth, self.state.head_depth)
