@@ -329,14 +329,10 @@ class NewtonSolver:
             if self._stored:  # built in an earlier cycle: its window may differ by a few nodes
                 usable = self.gmres_iterations <= _STORED_REBUILD
             else:
-                usable = (
-                    self.gmres_iterations <= _GMRES_REBUILD
-                    and cached.window is not None
-                    and np.array_equal(cached.window, window)
-                )
+                usable = self.gmres_iterations <= _GMRES_REBUILD and np.array_equal(cached.window, window)
             if usable:
-                if cached.window is None or cached.kind is None or (self._stored and cached.lin is None):
-                    return cached.precond  # nothing known to compare (or no rows to replace)
+                if self._stored and cached.lin is None:
+                    return cached.precond  # a stored semi-system: no rows to replace
                 flips = np.flatnonzero(cached.kind != it.kind)
                 if flips.size <= max(1, cached.window.size // _KIND_CHANGES):
                     return cached.precond

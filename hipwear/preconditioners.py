@@ -205,17 +205,17 @@ class Linearisation:
 class KeptPreconditioner:
     """The preconditioner a Newton solve keeps, with what it was built at.
 
-    ``window`` and ``kind`` are None only where they are not known (a preconditioner handed in
-    by the caller), and ``lin`` (the linearisation it was built from, trimmed to what a row
-    update reads: :meth:`Linearisation.for_row_updates`) is None for the semi-system, whose rows
-    are not replaced.  ``columns`` holds the solves M^-1 e_i of its row updates
+    ``window`` (flat indices) and ``kind`` (node kinds, reduced numbering) are those of its
+    build; ``lin`` (the linearisation it was built from, trimmed to what a row update reads:
+    :meth:`Linearisation.for_row_updates`) is None for the semi-system, whose rows are not
+    replaced.  ``columns`` holds the solves M^-1 e_i of its row updates
     (:meth:`PreconditionerBuilder.row_updated`) and ``border_mask`` the column mask of their rows
     outside the window; both grow with the row updates (kept with it across cycles).
     """
 
     precond: Preconditioner
-    window: np.ndarray | None = None
-    kind: np.ndarray | None = None
+    window: np.ndarray
+    kind: np.ndarray
     lin: Linearisation | None = None
     columns: dict[int, FloatArray] = field(default_factory=dict)
     border_mask: sp.csr_matrix | None = None
@@ -224,9 +224,7 @@ class KeptPreconditioner:
     def nbytes(self) -> int:
         """Approximate memory held (bytes): factorisation, linearisation and row-update columns."""
         total = self.precond.nbytes + sum(c.nbytes for c in self.columns.values())
-        for arr in (self.window, self.kind):
-            if arr is not None:
-                total += arr.nbytes
+        total += self.window.nbytes + self.kind.nbytes
         if self.lin is not None:
             total += self.lin.nbytes
         return int(total)
@@ -296,7 +294,7 @@ class PreconditionerBuilder:
         by 9 % (docs/performance-log.md, session 15).
         """
         precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
-        if window is None or kind is None or built is None:
+        if built is None:
             return None
         if flips.size > (_ROW_UPDATE_MAX if limit is None else limit):
             return None

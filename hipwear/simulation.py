@@ -663,9 +663,7 @@ class Simulation:
         self._gaps.clear()
         self.seconds_before = float(seconds)
         # nothing stored: the next update starts a lineage, as it did in the run saved
-        self.lineage = LineageStart(
-            len(self.history), restart, self.state.cup_depth.copy(), self.state.head_depth.copy()
-        )
+        self.lineage = None
         self._lineage_updates = 0
 
     def resume_state(self) -> LineageStart:
