@@ -2,8 +2,9 @@
 
 ``run`` validates everything (parameters, gait, output file) before it computes or writes
 anything; then it writes the results file after every geometry update (atomically,
-:func:`hipwear.results.write_results`), so an interrupted run keeps all finished updates and
-``--resume`` continues it.  Exit codes as in :mod:`hipwear.cli` (2 bad input, 3 numerical
+:func:`hipwear.results.write_results`, on a forked process beside the march:
+:class:`hipwear.results_writer.ResultsWriter`), so an interrupted run keeps all finished updates
+and ``--resume`` continues it.  Exit codes as in :mod:`hipwear.cli` (2 bad input, 3 numerical
 failure; 130 interrupted).
 """
 
@@ -169,7 +170,8 @@ class _Progress:
 
 
 def _run_wear(args: argparse.Namespace) -> int:
-    from .results import check_writable, load_simulation, write_results
+    from .results import check_writable, load_simulation
+    from .results_writer import ResultsWriter
     from .simulation import Simulation
 
     if args.resume and args.force:
@@ -205,10 +207,11 @@ def _run_wear(args: argparse.Namespace) -> int:
     from .errors import SimulationError
 
     try:
-        for snap in sim.snapshots():
-            if len(sim.history) >= len(sim.file_history):  # the file holds the repeated ones already
-                write_results(sim, args.out)
-            progress.show(snap.cycles, snap.wear_rate_mm3_per_MC, snap.volume_cup_m3 * 1e9)
+        with ResultsWriter(args.out) as writer:  # each write on a forked process, waited for at the end
+            for snap in sim.snapshots():
+                if len(sim.history) >= len(sim.file_history):  # the file holds the repeated ones already
+                    writer.submit(sim)
+                progress.show(snap.cycles, snap.wear_rate_mm3_per_MC, snap.volume_cup_m3 * 1e9)
     except KeyboardInterrupt:
         progress.close()
         sys.stderr.write(

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 import shutil
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +29,7 @@ from hipwear.results import (
     to_dataset,
     write_results,
 )
+from hipwear.results_writer import ResultsWriter
 from hipwear.simulation import PriorCycle, Simulation, Snapshot
 from hipwear.wear import CycleWearAccumulator, sliding_speed, wear_rate
 from hipwear.wear_params import RunSettings, WearLaw
@@ -365,6 +368,43 @@ def test_results_file_errors(tmp_path: Path, finished: tuple[Simulation, Path]) 
     _, path = finished
     with pytest.raises(InvalidParameterError, match="below the 300000 cycles"):
         load_simulation(path, cycles=INTERVAL)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the background writer forks (POSIX)")
+def test_the_background_writer_writes_what_a_direct_write_does(
+    tmp_path: Path, finished: tuple[Simulation, Path]
+) -> None:
+    sim, path = finished
+    out = tmp_path / "bg.nc"
+    writer = ResultsWriter(out, background=True)
+    writer.submit(sim)
+    # the child writes the simulation as it was at the fork: what happens here after it does not count
+    history = sim.history
+    sim.history = history[:1]
+    try:
+        os.kill(writer._child[0], signal.SIGINT)  # Ctrl-C reaches the child too; it finishes the write
+        writer.close()
+    finally:
+        sim.history = history
+    assert_same_results(open_results(path), open_results(out), rtol=0.0)
+    assert open_results(out).sizes["cycle"] == UPDATES
+    assert not list(tmp_path.glob(".*.tmp"))
+    assert writer._child is None
+    writer.close()  # nothing in flight: nothing to wait for
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the background writer forks (POSIX)")
+def test_a_failed_background_write_is_raised_by_the_next_call(
+    tmp_path: Path, finished: tuple[Simulation, Path]
+) -> None:
+    sim, _ = finished
+    writer = ResultsWriter(tmp_path / "gone" / "x.nc", background=True)
+    writer.submit(sim)  # the folder does not exist: the child fails
+    with pytest.raises(ResultsFileError, match=r"cannot write results to .*gone"):
+        writer.close()
+    direct = ResultsWriter(tmp_path / "gone" / "x.nc", background=False)
+    with pytest.raises(ResultsFileError, match=r"cannot write results to .*gone"):
+        direct.submit(sim)
 
 
 def test_wear_rates_per_million_cycles() -> None:
