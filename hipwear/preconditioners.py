@@ -53,9 +53,13 @@ Preconditioner: TypeAlias = "SchurPreconditioner | RowUpdatedSolver"
 _DENSE_BLOCK = 256  # columns per task when the dense elastic block is assembled (two threads)
 _ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
 # ... and of one stored by an earlier cycle or update (SolveMemory), whose build was dearer to
-# repeat than the solves the row update takes; session 27, late 129-node lineage updates resumed
-# at 15 MC (alternating runs of 5): 7.7-8.0 s per update against 9.9-11.0 s with 8
-_STORED_ROW_UPDATE_MAX = 32
+# repeat than the solves the row update takes.  Most of those nodes are far-field nodes on the
+# cavitation boundary, degenerate there (P and r both near zero) and flipping back and forth
+# between updates, so their columns M^-1 e_i, kept with the preconditioner, serve again.
+# Session 27 (late 129-node lineage updates resumed at 15 MC, runs of 5): 32 against 8,
+# 7.7-8.0 s per update against 9.9-11.0 s.  Session 28 (runs of 10 late updates): 128 against 32,
+# 129 nodes 62.5 against 72.4 s, 65 nodes 8.31 and 8.28 against 9.05 and 8.96 s; 256 as 128
+_STORED_ROW_UPDATE_MAX = 128
 MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 
