@@ -60,7 +60,12 @@ _ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept precondition
 # 7.7-8.0 s per update against 9.9-11.0 s.  Session 28 (runs of 10 late updates): 128 against 32,
 # 129 nodes 62.5 against 72.4 s, 65 nodes 8.31 and 8.28 against 9.05 and 8.96 s; 256 as 128
 _STORED_ROW_UPDATE_MAX = 128
-MEMORY_BUDGET_MB = 1536.0  # default bound on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT)
+# Default bound (MB) on what a SolveMemory keeps (grids up to MEMORY_GRID_LIMIT).  A late 129-node
+# Head 28 update stores 1.58-1.94 GB (100 steps: factorisations 1.2-1.3 GB, linearisations 0.26,
+# row-update columns up to 0.41); with the former 1536 MB, 15-25 of its steps found nothing stored
+# and built afresh.  Session 29, 24 late updates resumed at 15 MC, alternating: 3072 MB 71.6-74.7 s
+# against 82.3-82.5 s with 1536, peak resident memory 3.02 against 2.67 GB
+MEMORY_BUDGET_MB = 3072.0
 MEMORY_GRID_LIMIT = 129  # above this grid the transient driver keeps nothing unless asked
 
 
@@ -93,8 +98,9 @@ class SolveMemory:
         Largest total size of the stored preconditioners (MB, :attr:`KeptPreconditioner.nbytes`
         when stored); entries that would exceed it are not stored (those steps then build their
         preconditioner every cycle).  Measured per gait cycle of 100 steps (Head 28): 0.12 GB at
-        65 nodes, 0.97 GB at 129 (about 8 times more per grid doubling: the dense Schur complement
-        grows with the square of the contact's nodes).
+        65 nodes, 0.97 GB at 129 early in a wear run and 1.6-1.9 GB late, with the linearisations
+        and row-update columns kept (about 8 times more per grid doubling: the dense Schur
+        complement grows with the square of the contact's nodes).
     """
 
     def __init__(self, budget_mb: float = MEMORY_BUDGET_MB) -> None:

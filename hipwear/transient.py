@@ -112,7 +112,7 @@ MIN_STEPS = 8
 _MAX_HALVINGS = 3  # a failed step is retried as 2, then 4, then 8 sub-steps
 # What the coarse periodic cycle of a grid-sequenced cold start may keep (MB).  Measured, cold
 # 129-node cycle (the coarse stage of a 257-node run), loaded machine: peak resident memory
-# 1.52 GB and 143 s with 768 MB, 1.91 GB and 123 s with the default 1536 MB.
+# 1.52 GB and 143 s with 768 MB, 1.91 GB and 123 s with 1536 MB (the default then).
 COARSE_MEMORY_BUDGET_MB = 768.0
 
 StepCallback = Callable[[int, int, SteadyResult], None]
@@ -214,8 +214,9 @@ class CycleSolver:
     memory_budget_mb : float or None
         Bound (MB) on the factorised preconditioners kept from one cycle for the same step of the
         next (:class:`~hipwear.ehl.SolveMemory`: a warm 129-node cycle then takes 50-75 % of the
-        time, measured); 0 turns the reuse off.  None: 1536 MB on grids up to 129 nodes (a cycle needs
-        0.12 GB at 65, 0.97 GB at 129), off above (about 8 GB at 257).  The memory is cleared at
+        time, measured); 0 turns the reuse off.  None: ``MEMORY_BUDGET_MB`` (3072 MB) on grids up to
+        129 nodes (a cycle of Head 28 needs 0.12 GB at 65, 1.6-1.9 GB at 129 late in a wear run),
+        off above (about 8 GB at 257).  The memory is cleared at
         the start of every :meth:`run` unless it is asked to keep it (``keep_memory``).  The
         coarse cycle of a grid-sequenced cold start keeps at most ``COARSE_MEMORY_BUDGET_MB``
         (768 MB), which bounds the peak of a 257-node cold start.

@@ -475,7 +475,7 @@ def test_run_starts_with_an_empty_memory_and_the_budget_bounds_it(
 def test_the_default_memory_is_off_above_the_grid_limit(
     cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """1536 MB up to MEMORY_GRID_LIMIT (129) nodes, nothing above unless a budget is given."""
+    """MEMORY_BUDGET_MB up to MEMORY_GRID_LIMIT (129) nodes, nothing above unless a budget is given."""
     import hipwear.transient as transient
     from hipwear.ehl import MEMORY_BUDGET_MB, MEMORY_GRID_LIMIT
 
@@ -492,7 +492,7 @@ def test_the_coarse_cycle_of_a_cold_start_keeps_at_most_the_coarse_budget(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A 257-node cold start's peak is its 129-node coarse cycle: that cycle keeps at most
-    COARSE_MEMORY_BUDGET_MB (768 MB; 1.52 against 1.91 GB peak with the default 1536 MB)."""
+    COARSE_MEMORY_BUDGET_MB (768 MB; 1.52 against 1.91 GB peak with 1536 MB)."""
     import hipwear.transient as transient
 
     budgets: list[tuple[int, int]] = []
