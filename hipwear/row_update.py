@@ -33,7 +33,11 @@ MAX_CAPACITANCE_CONDITION = 1e10  # above this the updated matrix is taken as (n
 
 
 class Factorised(Protocol):
-    """A factorised matrix M: ``solve(b)`` returns M^-1 b; ``nbytes`` is the memory it holds."""
+    """A factorised matrix M: ``solve(b)`` returns M^-1 b; ``nbytes`` is the memory it holds.
+
+    One that also has ``solve_many(B)`` (M^-1 B for the columns of an (N, k) array, as
+    :class:`hipwear.schur.SchurPreconditioner`) gets the new columns of a row update in one call.
+    """
 
     @property
     def nbytes(self) -> int:
@@ -124,15 +128,23 @@ def row_updated(
     """
     n = delta.shape[1]
     w = np.empty((n, rows.size))
-    unit = np.zeros(n)
-    for a, i in enumerate(rows.tolist()):
-        col = column_cache.get(i)
-        if col is None:
+    missing = [a for a, i in enumerate(rows.tolist()) if i not in column_cache]
+    solve_many = getattr(base, "solve_many", None)
+    if len(missing) > 1 and solve_many is not None:  # one pass over M's factors for all of them
+        units = np.zeros((n, len(missing)))
+        units[rows[missing], np.arange(len(missing))] = 1.0
+        solved = np.asarray(solve_many(units), dtype=float)
+        for q, a in enumerate(missing):
+            column_cache[int(rows[a])] = np.ascontiguousarray(solved[:, q])
+    else:
+        unit = np.zeros(n)
+        for a in missing:
+            i = int(rows[a])
             unit[i] = 1.0
-            col = np.asarray(base.solve(unit), dtype=float)
+            column_cache[i] = np.asarray(base.solve(unit), dtype=float)
             unit[i] = 0.0
-            column_cache[i] = col
-        w[:, a] = col
+    for a, i in enumerate(rows.tolist()):
+        w[:, a] = column_cache[i]
     cap = np.eye(rows.size) + np.asarray(delta @ w)
     if not np.all(np.isfinite(cap)) or np.linalg.cond(cap) > MAX_CAPACITANCE_CONDITION:
         return None

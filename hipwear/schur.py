@@ -12,6 +12,7 @@ update with the far field always on the helper: the build 80.8 ms on average, th
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from ._kernels.blocks import split_blocks
-from ._kernels.schur_solve import far_field_solve
+from ._kernels.schur_solve import far_field_solve, far_field_solve_many
 from ._parallel import start
 from ._sparse import csr
 from .cholesky import ScaledSymmetricSolver
@@ -209,16 +210,34 @@ class SchurPreconditioner:
 
     def solve(self, b: FloatArray) -> FloatArray:
         """Return M^-1 b (b in reduced numbering: the interior nodes, then X)."""
-        b = np.asarray(b).ravel()
+        return self._solve(np.asarray(b).ravel(), far_field_solve)
+
+    def solve_many(self, b: FloatArray) -> FloatArray:
+        """Return M^-1 B for the columns of B (reduced numbering down the rows; shape (N, k)).
+
+        One pass over the factorisations for all k columns (the far field in one compiled call,
+        the window block by one multi-column LAPACK solve): the columns M^-1 e_i of a row update
+        (:func:`hipwear.row_update.row_updated`).  Equal to :meth:`solve` of each column up to
+        rounding.  Measured, 129 nodes, late wear update: 0.17-0.29 ms per column in batches of
+        40 against 0.41-0.65 ms one by one.
+        """
+        b = np.asarray(b)
+        if b.ndim != 2:
+            raise ValueError(f"solve_many needs a 2-D right-hand side (N, k), got shape {b.shape}")
+        return self._solve(b, far_field_solve_many)
+
+    def _solve(self, b: FloatArray, far_kernel: Callable[..., None]) -> FloatArray:
+        """M^-1 b for b of shape (N,) (``far_field_solve``) or (N, k) (``far_field_solve_many``)."""
         xc = b[self.c]
         chol = self.lu_ff
+        tail = b.shape[1:]
         if isinstance(chol, ScaledSymmetricSolver):  # the far-field half in one compiled call
             b = np.ascontiguousarray(b, dtype=float)
-            yf = np.empty(self.f.size)
-            rhs = np.empty(self.z.size)
+            yf = np.empty((self.f.size, *tail))
+            rhs = np.empty((self.z.size, *tail))
             fc, zc, zf = self.a_fc, self.a_zc, self.a_zf
             factor = chol.chol
-            far_field_solve(
+            far_kernel(
                 b,
                 self.c,
                 self.f,
@@ -246,7 +265,7 @@ class SchurPreconditioner:
         if self.cav_cols.size:
             rhs[: self.n_w] -= self.dense_zc @ b[self.cav_cols]
         n_w = self.n_w
-        zz = np.empty(self.z.size)
+        zz = np.empty((self.z.size, *tail))
         if n_w:
             w = self._solve_11(rhs[:n_w])
             x_2 = self.s_inv @ (rhs[n_w:] - self.a_21 @ w)
@@ -255,7 +274,7 @@ class SchurPreconditioner:
             x_2 = self.s_inv @ rhs
         zz[n_w:] = x_2
         xf = yf - self.y @ zz[self.nz_cols] if self.nz_cols.size else yf
-        out = np.empty_like(b)
+        out = np.empty_like(b, dtype=float)
         out[self.c] = xc
         out[self.f] = xf
         out[self.z] = zz

@@ -135,3 +135,51 @@ def solve_in_place(lp, li, lx, b):
             if p < end:
                 s0 += lx[p] * b[li[p], c]
             b[j, c] = (b[j, c] - (s0 + s1)) / lx[lp[j]]
+
+
+@jit
+def solve_rows_in_place(lp, li, lx, b):
+    """As :func:`solve_in_place` for many columns at once, the columns innermost.
+
+    Each column sees the operations of :func:`solve_in_place` in its order (equal up to the
+    rounding of fused multiply-adds, which the compiler may place differently in the vectorised
+    loop); L is read once for all the columns instead of once per column (the batched solves
+    M^-1 e_i of a row update, :meth:`hipwear.schur.SchurPreconditioner.solve_many`).
+    """
+    n = lp.size - 1
+    m = b.shape[1]
+    s0 = np.empty(m)
+    s1 = np.empty(m)
+    for j in range(n):
+        d = lx[lp[j]]
+        for c in range(m):
+            b[j, c] = b[j, c] / d
+        for p in range(lp[j] + 1, lp[j + 1]):
+            i = li[p]
+            lij = lx[p]
+            for c in range(m):
+                b[i, c] -= lij * b[j, c]
+    for k in range(n):
+        j = n - 1 - k
+        p = lp[j] + 1
+        end = lp[j + 1]
+        for c in range(m):
+            s0[c] = 0.0
+            s1[c] = 0.0
+        while p + 1 < end:
+            i0 = li[p]
+            i1 = li[p + 1]
+            l0 = lx[p]
+            l1 = lx[p + 1]
+            for c in range(m):
+                s0[c] += l0 * b[i0, c]
+                s1[c] += l1 * b[i1, c]
+            p += 2
+        if p < end:
+            i0 = li[p]
+            l0 = lx[p]
+            for c in range(m):
+                s0[c] += l0 * b[i0, c]
+        d = lx[lp[j]]
+        for c in range(m):
+            b[j, c] = (b[j, c] - (s0[c] + s1[c])) / d

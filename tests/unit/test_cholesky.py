@@ -63,6 +63,20 @@ def test_solves_match_dense_solves_for_one_and_several_right_hand_sides() -> Non
     np.testing.assert_allclose(chol.solve(b3), np.linalg.solve(c.toarray(), b3), rtol=1e-10, atol=1e-12)
 
 
+def test_the_column_innermost_solve_equals_the_column_by_column_solve() -> None:
+    """kern.solve_rows_in_place (many columns, L read once) against kern.solve_in_place: the same
+    operations per column, up to the rounding of fused multiply-adds (safe fastmath)."""
+    c = _grid_spd(13, 11, seed=12)
+    chol = SparseCholesky.from_matrix(c)
+    b = np.random.default_rng(13).normal(size=(143, 7))
+    by_column = b.copy()
+    kern.solve_in_place(chol.lp, chol.li, chol.lx, by_column)
+    innermost = b.copy()
+    kern.solve_rows_in_place(chol.lp, chol.li, chol.lx, innermost)
+    np.testing.assert_allclose(innermost, by_column, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(innermost, np.linalg.solve(c.toarray(), b), rtol=1e-10, atol=1e-12)
+
+
 def test_the_scaled_solver_inverts_minus_diag_s_times_c_on_a_subset_of_the_grid() -> None:
     """As in the preconditioner: a block of some grid nodes, A = -diag(s) C, the grid's order."""
     n0, n1 = 11, 9

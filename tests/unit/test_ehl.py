@@ -235,6 +235,14 @@ def test_the_far_field_cholesky_gives_the_same_exact_preconditioner() -> None:
     np.testing.assert_allclose(with_chol.solve(b), np.linalg.solve(full, b), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(with_chol.solve(b), with_lu.solve(b), rtol=1e-9, atol=1e-12)
     assert with_chol.nbytes > 0
+    # many right-hand sides at once (the columns of a row update): each column as its own solve
+    many = rng.random((m + 3, 5))
+    for precond in (with_chol, with_lu):
+        one_by_one = np.stack([precond.solve(many[:, q].copy()) for q in range(5)], axis=1)
+        np.testing.assert_allclose(precond.solve_many(many), one_by_one, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(with_chol.solve_many(many), np.linalg.solve(full, many), rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="2-D right-hand side"):
+        with_chol.solve_many(b)
 
 
 def _coordinate_assembly(m, fluid_pos, rows, cols, vals, drdx, cav_pos, floor_pos, d00, floor_shape, lr):

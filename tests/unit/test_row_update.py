@@ -73,3 +73,38 @@ def test_a_singular_update_is_refused() -> None:
     rows = np.array([5, 6])
     delta = (-m.tocsr()[rows]).tocsr()  # the two rows become zero
     assert row_updated(_LU(m), rows, delta, {}) is None
+
+
+class _ManyLU(_LU):
+    """As _LU, with the Factorised protocol's optional solve_many (counted apart)."""
+
+    def __init__(self, matrix: sp.csc_matrix) -> None:
+        super().__init__(matrix)
+        self.batches: list[int] = []
+
+    def solve_many(self, b: np.ndarray) -> np.ndarray:
+        self.batches.append(b.shape[1])
+        return np.asarray(self._lu.solve(b))
+
+
+def test_the_new_columns_are_solved_in_one_batch_where_the_factorisation_can() -> None:
+    rng = np.random.default_rng(10)
+    n = 80
+    m = _system(rng, n)
+    rows = np.array([2, 11, 40, 41])
+    delta = sp.random(rows.size, n, density=0.1, random_state=rng, format="csr")
+    batched, single = _ManyLU(m), _LU(m)
+    cache_b: dict[int, np.ndarray] = {5: np.asarray(batched._lu.solve(np.eye(n)[5]))}
+    cache_s: dict[int, np.ndarray] = dict(cache_b)
+    rows_b = np.concatenate([rows, [5]])
+    delta_b = sp.vstack([delta, sp.random(1, n, density=0.1, random_state=rng, format="csr")]).tocsr()
+    got = row_updated(batched, rows_b, delta_b, cache_b)
+    want = row_updated(single, rows_b, delta_b, cache_s)
+    assert got is not None and want is not None
+    assert batched.batches == [4] and batched.solves == 0  # node 5's column was kept
+    assert single.solves == 4
+    assert sorted(cache_b) == sorted(cache_s) == sorted(rows_b.tolist())
+    for i in rows_b.tolist():
+        np.testing.assert_allclose(cache_b[i], cache_s[i], rtol=1e-12, atol=1e-14)
+    b = rng.normal(size=n)
+    np.testing.assert_allclose(got.solve(b), want.solve(b), rtol=1e-10, atol=1e-12)
