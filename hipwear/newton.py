@@ -400,7 +400,8 @@ class NewtonSolver:
         "from a cold start" (issue 2, acceptance 5).  With a :class:`SolveMemory`, the scale
         computed in the first cycle serves the same step of the later cycles (same load, angular
         velocity and time step; only the squeeze term's previous film differs, by the
-        cycle-to-cycle change).
+        cycle-to-cycle change), and the later wear updates of a preconditioner lineage whose
+        memory is kept (their wear gap differs by a few updates' wear; :class:`SolveMemory`).
         """
         if self._reference is None and self._memory is not None:
             self._reference = self._memory.reference(self._key)

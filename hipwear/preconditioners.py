@@ -89,8 +89,11 @@ class SolveMemory:
     at the start of every :meth:`~hipwear.transient.CycleSolver.run` unless asked to keep it
     (``keep_memory``: :class:`hipwear.Simulation` keeps it across a few wear updates, its
     preconditioner lineage, and resumes a run from the lineage's start, so that a resumed run
-    repeats an uninterrupted one exactly); the reference merits are cleared at every run (they
-    depend on the wear gap).
+    repeats an uninterrupted one exactly), the reference merits with it: within a lineage the
+    reference of its first update serves the later ones, whose wear gap differs by a few updates'
+    wear (session 29: the references of 16 late 65-node updates move by -5 to +14 % from the first
+    to the last; kept over a lineage, 16 late updates -4.2 % at 65 nodes and 8 updates -2.6 % at
+    129, the volumes equal to 5e-8 relative).
 
     Parameters
     ----------
@@ -121,10 +124,6 @@ class SolveMemory:
         self._sizes.clear()
         self._references.clear()
         self.nbytes = 0
-
-    def clear_references(self) -> None:
-        """Forget the reference merits only (the geometry changed; the preconditioners stay)."""
-        self._references.clear()
 
     def preconditioner(self, key: Any) -> KeptPreconditioner | None:
         """Return the stored preconditioner of ``key`` (None if there is none)."""

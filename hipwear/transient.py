@@ -357,7 +357,8 @@ class CycleSolver:
             the level of the Newton tolerance, on the runs before that stored them: a caller that
             must repeat a run exactly repeats the runs since the memory was last cleared
             (:class:`hipwear.Simulation` does on resume).  False (default): nothing stored is
-            reused.  The reference merits are recomputed either way (they depend on the gap).
+            reused.  The reference merits (the convergence scale of each step) are kept with them:
+            those of the run that stored them serve (:class:`~hipwear.ehl.SolveMemory`).
 
         Returns
         -------
@@ -373,9 +374,7 @@ class CycleSolver:
         n = self.n_steps
         # the geometry (wear gap) may have changed since the last run: nothing stored is reused
         # unless the caller keeps the preconditioners (and repeats their history on resume)
-        if keep_memory:
-            self.memory.clear_references()
-        else:
+        if not keep_memory:
             self.memory.clear()
         if initial is not None and (len(initial) != n or initial[0].grid.n != self.grid.n):
             raise InvalidParameterError(

@@ -622,3 +622,33 @@ def test_without_rotation_the_steady_start_is_the_floor() -> None:
     start = CycleSolver(_params(17), profile, 8).steady_start()
     assert start.floor_fraction > 0.9
     assert start.h_central_m == pytest.approx(20e-9, rel=1e-6)
+
+
+def test_a_run_that_keeps_the_memory_keeps_the_reference_merits(
+    cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The convergence scale of each step (NewtonSolver.reference_merit, a cold Hertzian start)
+    is kept with the preconditioners by a keep_memory run (a preconditioner lineage's later wear
+    updates) and computed afresh, once per step, by a run that clears the memory."""
+    import hipwear.newton as newton
+
+    built, result = cycle
+    guesses = _nudged(result.steps)
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS, kernel=built.problem.kernel)
+    starts = [0]
+    hertz = newton.hertz_start_deformed
+
+    def counted(*args: object, **kwargs: object) -> object:
+        starts[0] += 1
+        return hertz(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(newton, "hertz_start_deformed", counted)
+    solver.run(initial=guesses)
+    assert starts[0] == STEPS, "one reference per step"
+    kept = [solver.memory.reference(k) for k in range(STEPS)]
+    assert all(r is not None and r > 0 for r in kept)
+    solver.run(initial=guesses, keep_memory=True)
+    assert starts[0] == STEPS, "nothing recomputed"
+    assert [solver.memory.reference(k) for k in range(STEPS)] == kept
+    solver.run(initial=guesses)
+    assert starts[0] == 2 * STEPS, "recomputed after the memory was cleared"
