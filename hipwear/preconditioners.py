@@ -315,11 +315,23 @@ class PreconditionerBuilder:
             cached.border_mask = sp.diags(keep, format="csr")
         change = lin.local_jacobian()[flips] - local[flips]
         in_window = np.isin(flips, win_red)
-        delta = np.where(in_window[:, None], change.toarray(), (change @ cached.border_mask).toarray())
-        for row in np.flatnonzero(in_window).tolist():
-            node = int(flips[row])
-            delta[row, win_red] += self._window_elastic_row(lin, node, window, int(kind_now[node]))
-            delta[row, win_red] -= self._window_elastic_row(built, node, window, int(kind[node]))
+        # sparse throughout (a dense |F| x N delta cost about 1 ms per update at 129 nodes): the
+        # rows outside the window without their border couplings, the window rows whole and with
+        # their elastic rows' change over the window columns
+        delta = sp.diags(in_window.astype(float)) @ change + sp.diags((~in_window).astype(float)) @ (
+            change @ cached.border_mask
+        )
+        rows = np.flatnonzero(in_window)
+        if rows.size:
+            elastic = np.empty((rows.size, win_red.size))
+            for a, row in enumerate(rows.tolist()):
+                node = int(flips[row])
+                elastic[a] = self._window_elastic_row(lin, node, window, int(kind_now[node]))
+                elastic[a] -= self._window_elastic_row(built, node, window, int(kind[node]))
+            delta = delta + sp.csr_matrix(
+                (elastic.ravel(), (np.repeat(rows, win_red.size), np.tile(win_red, rows.size))),
+                shape=delta.shape,
+            )
         return row_update.row_updated(precond, flips, sp.csr_matrix(delta), cached.columns)
 
     def _window_elastic_row(self, lin: Linearisation, node: int, window: np.ndarray, kind: int) -> FloatArray:
