@@ -315,7 +315,7 @@ class PreconditionerBuilder:
             cached.border_mask = sp.diags(keep, format="csr")
         change = lin.local_jacobian()[flips] - local[flips]
         in_window = np.isin(flips, win_red)
-        # sparse throughout (a dense |F| x N delta cost about 1 ms per update at 129 nodes): the
+        # sparse throughout (a dense |F| x N delta cost about 1 ms per row update at 129 nodes): the
         # rows outside the window without their border couplings, the window rows whole and with
         # their elastic rows' change over the window columns
         delta = sp.diags(in_window.astype(float)) @ change + sp.diags((~in_window).astype(float)) @ (
