@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import row_update
-from ._kernels.blocks import compact_rows
+from ._kernels.blocks import compact_rows, row_delta
 from ._kernels.elastic import gather_influence
 from ._parallel import start_shared
 from ._sparse import csr
@@ -218,8 +218,9 @@ class KeptPreconditioner:
     build; ``lin`` (the linearisation it was built from, trimmed to what a row update reads:
     :meth:`Linearisation.for_row_updates`) is None for the semi-system, whose rows are not
     replaced.  ``columns`` holds the solves M^-1 e_i of its row updates
-    (:meth:`PreconditionerBuilder.row_updated`) and ``border_mask`` the column mask of their rows
-    outside the window; both grow with the row updates (kept with it across cycles).
+    (:meth:`PreconditionerBuilder.row_updated`) and ``border_keep`` the column mask of their rows
+    outside the window (True where a column is kept); the columns grow with the row updates (kept
+    with it across cycles).
     """
 
     precond: Preconditioner
@@ -227,7 +228,7 @@ class KeptPreconditioner:
     kind: np.ndarray
     lin: Linearisation | None = None
     columns: dict[int, FloatArray] = field(default_factory=dict)
-    border_mask: sp.csr_matrix | None = None
+    border_keep: np.ndarray | None = None
 
     @property
     def nbytes(self) -> int:
@@ -307,32 +308,39 @@ class PreconditionerBuilder:
             return None
         if flips.size > (_ROW_UPDATE_MAX if limit is None else limit):
             return None
-        local = built.local_jacobian()
+        local, now = built.local_jacobian(), lin.local_jacobian()
         win_red = self.idx_of[window]
-        if cached.border_mask is None:
-            keep = np.ones(local.shape[1])
-            keep[win_red[kind[win_red] != CAVITATED]] = 0.0
-            cached.border_mask = sp.diags(keep, format="csr")
-        change = lin.local_jacobian()[flips] - local[flips]
-        in_window = np.isin(flips, win_red)
-        # sparse throughout (a dense |F| x N delta cost about 1 ms per row update at 129 nodes): the
-        # rows outside the window without their border couplings, the window rows whole and with
-        # their elastic rows' change over the window columns
-        delta = sp.diags(in_window.astype(float)) @ change + sp.diags((~in_window).astype(float)) @ (
-            change @ cached.border_mask
-        )
+        if cached.border_keep is None:
+            keep = np.ones(local.shape[1], dtype=bool)
+            keep[win_red[kind[win_red] != CAVITATED]] = False
+            cached.border_keep = keep
+        in_window = np.zeros(local.shape[0], dtype=bool)
+        in_window[win_red] = True
+        in_window = in_window[flips]
         rows = np.flatnonzero(in_window)
-        if rows.size:
-            elastic = np.empty((rows.size, win_red.size))
-            for a, row in enumerate(rows.tolist()):
-                node = int(flips[row])
-                elastic[a] = self._window_elastic_row(lin, node, window, int(kind_now[node]))
-                elastic[a] -= self._window_elastic_row(built, node, window, int(kind[node]))
-            delta = delta + sp.csr_matrix(
-                (elastic.ravel(), (np.repeat(rows, win_red.size), np.tile(win_red, rows.size))),
-                shape=delta.shape,
-            )
-        return row_update.row_updated(precond, flips, sp.csr_matrix(delta), cached.columns)
+        elastic = np.empty((rows.size, win_red.size))
+        for a, row in enumerate(rows.tolist()):
+            node = int(flips[row])
+            elastic[a] = self._window_elastic_row(lin, node, window, int(kind_now[node]))
+            elastic[a] -= self._window_elastic_row(built, node, window, int(kind[node]))
+        # one compiled pass (scipy's sparse algebra for the same delta: about 1 ms per row update
+        # at 65 nodes, session 30): the rows outside the window without their border couplings,
+        # the window rows whole and with their elastic rows' change over the window columns
+        indptr, indices, data = row_delta(
+            now.indptr,
+            now.indices,
+            now.data,
+            local.indptr,
+            local.indices,
+            local.data,
+            np.ascontiguousarray(flips, dtype=np.int64),
+            in_window,
+            cached.border_keep,
+            elastic,
+            np.ascontiguousarray(win_red, dtype=np.int64),
+        )
+        delta = csr(data, indices, indptr, (flips.size, local.shape[1]))
+        return row_update.row_updated(precond, flips, delta, cached.columns)
 
     def _window_elastic_row(self, lin: Linearisation, node: int, window: np.ndarray, kind: int) -> FloatArray:
         """Return a window node's elastic row in the dense-window preconditioner.

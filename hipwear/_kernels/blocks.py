@@ -196,3 +196,86 @@ def compact_rows(indptr, indices, data, rows, n_cols):
             k += 1
         ptr[a + 1] = k
     return cols, ptr, idx, val
+
+
+@jit
+def row_delta(
+    new_indptr,
+    new_indices,
+    new_data,
+    old_indptr,
+    old_indices,
+    old_data,
+    rows,
+    in_window,
+    keep,
+    elastic,
+    win_cols,
+):
+    """Return (indptr, indices, data): the change of rows ``rows`` of the dense-window preconditioner.
+
+    The rows ``rows`` (reduced indices) of the new local Jacobian minus the old one (both in
+    compressed rows over the same columns); a row outside the window (``in_window`` False) keeps
+    only the columns ``keep`` allows (its border couplings to the window's non-cavitated nodes
+    are not in the preconditioner); a window row gets the next row of ``elastic`` (its elastic
+    row's change over the window columns ``win_cols``, in window order) added.  The result is in
+    canonical compressed rows (ascending columns, no repeats, no zeros): what scipy's sparse
+    sum of those parts gives (:meth:`hipwear.preconditioners.PreconditionerBuilder.row_updated`),
+    without its dozen matrix constructions per row update.
+    """
+    n_cols = keep.size
+    k = rows.size
+    bound = 0
+    for a in range(k):
+        r = rows[a]
+        bound += new_indptr[r + 1] - new_indptr[r] + old_indptr[r + 1] - old_indptr[r]
+        if in_window[a]:
+            bound += win_cols.size
+    value = np.zeros(n_cols)
+    mark = np.full(n_cols, -1, dtype=np.int64)
+    touched = np.empty(n_cols, dtype=np.int64)
+    indptr = np.zeros(k + 1, dtype=np.int64)
+    indices = np.empty(bound, dtype=np.int64)
+    data = np.empty(bound)
+    q = 0
+    e = 0  # the next elastic row
+    for a in range(k):
+        r = rows[a]
+        count = 0
+        for p in range(new_indptr[r], new_indptr[r + 1]):
+            c = new_indices[p]
+            if mark[c] != a:
+                mark[c] = a
+                value[c] = 0.0
+                touched[count] = c
+                count += 1
+            value[c] += new_data[p]
+        for p in range(old_indptr[r], old_indptr[r + 1]):
+            c = old_indices[p]
+            if mark[c] != a:
+                mark[c] = a
+                value[c] = 0.0
+                touched[count] = c
+                count += 1
+            value[c] -= old_data[p]
+        window_row = in_window[a]
+        if window_row:
+            for j in range(win_cols.size):
+                c = win_cols[j]
+                if mark[c] != a:
+                    mark[c] = a
+                    value[c] = 0.0
+                    touched[count] = c
+                    count += 1
+                value[c] += elastic[e, j]
+            e += 1
+        cols = np.sort(touched[:count])
+        for t in range(count):
+            c = cols[t]
+            v = value[c]
+            if v != 0.0 and (window_row or keep[c]):
+                indices[q] = c
+                data[q] = v
+                q += 1
+        indptr[a + 1] = q
+    return indptr, indices[:q], data[:q]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from hipwear._kernels.blocks import compact_rows, split_blocks, upper_csc
+from hipwear._kernels.blocks import compact_rows, row_delta, split_blocks, upper_csc
 from hipwear.schur import SchurPreconditioner, _split_blocks
 from tests.kernels.gold_blocks import split_blocks_gold, upper_csc_gold
 
@@ -94,3 +94,59 @@ def test_compact_rows_equals_scipys_row_then_column_indexing(seed: int) -> None:
     np.testing.assert_array_equal(ptr, ref.indptr)
     np.testing.assert_array_equal(idx, ref.indices)
     np.testing.assert_array_equal(val, ref.data)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_row_delta_equals_the_scipy_sum_of_its_parts(seed: int) -> None:
+    """row_delta gives, entry for entry, the row update's delta as scipy's sparse algebra builds it
+    (rows of new minus old; outside the window only the kept columns; window rows plus their
+    elastic change over the window columns): the same canonical rows and values, no zeros."""
+    rng = np.random.default_rng(seed)
+    size = 300
+
+    def local() -> sp.csr_matrix:
+        mat = sp.random(size, size, density=0.02, random_state=rng, format="csr")
+        mat.data = np.round(mat.data * 8) / 8  # some entries equal in both: exact zeros in the change
+        return mat
+
+    old, new = local(), local()
+    new = sp.csr_matrix(sp.vstack([new[:5], old[5], new[6:]]))  # row 5 does not change at all
+    win_cols = np.sort(rng.choice(np.arange(6, size), 40, replace=False)).astype(np.int64)
+    keep = np.ones(size, dtype=bool)
+    keep[win_cols[::2]] = False  # the window's non-cavitated columns
+    rows = np.unique(np.concatenate([[5], rng.choice(size, 25, replace=False), win_cols[:6]])).astype(
+        np.int64
+    )
+    in_window = np.isin(rows, win_cols)
+    elastic = rng.standard_normal((int(in_window.sum()), win_cols.size))
+    elastic[:, 3] = 0.0  # an elastic column that does not change
+    indptr, indices, data = row_delta(
+        new.indptr,
+        new.indices,
+        new.data,
+        old.indptr,
+        old.indices,
+        old.data,
+        rows,
+        in_window,
+        keep,
+        elastic,
+        win_cols,
+    )
+    change = new[rows] - old[rows]
+    gold = sp.diags(in_window.astype(float)) @ change + sp.diags((~in_window).astype(float)) @ (
+        change @ sp.diags(keep.astype(float))
+    )
+    at = np.flatnonzero(in_window)
+    gold = gold + sp.csr_matrix(
+        (elastic.ravel(), (np.repeat(at, win_cols.size), np.tile(win_cols, at.size))), shape=gold.shape
+    )
+    gold = sp.csr_matrix(gold)
+    gold.eliminate_zeros()
+    gold.sort_indices()
+    np.testing.assert_array_equal(indptr, gold.indptr)
+    np.testing.assert_array_equal(indices, gold.indices)
+    np.testing.assert_array_equal(data, gold.data)
+    five = int(np.flatnonzero(rows == 5)[0])
+    assert indptr[five + 1] == indptr[five]  # the unchanged row: no (zero) entries
+    assert np.all(data != 0.0) and in_window.any() and (~in_window).any()
