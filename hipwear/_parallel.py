@@ -4,8 +4,8 @@ Used by the dense-window preconditioner's build (:func:`start_shared`: its dense
 shared by both threads; then :func:`start`: the far field's sparse factorisation beside the window's
 LU, :mod:`hipwear.schur`), the FAS multigrid's sweeps and band sweeps
 (:mod:`hipwear.multigrid`), the deformation FFT from 257 nodes
-(:class:`hipwear.elasticity.ElasticKernel`) and the row-scaling diagonal from 257 nodes
-(:class:`hipwear.reynolds.ReynoldsOperator`).
+(:class:`hipwear.elasticity.ElasticKernel`), the row-scaling diagonal from 257 nodes and the
+Jacobian's triplets from 1000 fluid rows (:class:`hipwear.reynolds.ReynoldsOperator`).
 
 numba's ``parallel`` mode is not used (its fallback threading layer is not thread-safe, see
 :mod:`hipwear._jit`); the kernels are ``nogil``, so two Python threads run them at the same time.

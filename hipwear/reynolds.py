@@ -21,6 +21,8 @@ from .grid import CupGrid, FloatArray
 
 # the row scaling's diagonal in two halves on the two cores from this many rows (257 nodes on)
 _SPLIT_ROWS_FROM = 40000
+# the Jacobian's triplets in two halves on the two cores from this many rows (session 30)
+_SPLIT_TRIPLETS_FROM = 1000
 
 __all__ = ["ReynoldsOperator", "surface_velocity"]
 
@@ -192,24 +194,30 @@ class ReynoldsOperator:
         """
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         _check_interior_rows(rows, film.shape)
-        pr, pc, pv, hr, hc, hv = kern.empty_triplets(rows.size)
-        kern.jacobian_triplets(
-            pressure,
-            film,
-            *self._coefficients(),
-            rows,
-            pr,
-            pc,
-            pv,
-            hr,
-            hc,
-            hv,
-        )
+        args = (pressure, film, *self._coefficients())
+        if rows.size < _SPLIT_TRIPLETS_FROM:
+            pr, pc, pv, hr, hc, hv = kern.empty_triplets(rows.size)
+            kern.jacobian_triplets(*args, rows, pr, pc, pv, hr, hc, hv)
+            n_h = int(np.count_nonzero(hr >= 0))
+        else:
+            # two halves of the rows on the two cores (each row's entries depend on that row
+            # alone), joined in row order: the same triplets as one call
+            h = rows.size // 2
+            first, second = kern.empty_triplets(h), kern.empty_triplets(rows.size - h)
+            run_pair(kern.jacobian_triplets, (*args, rows[:h], *first), (*args, rows[h:], *second))
+            n_1 = int(np.count_nonzero(first[3] >= 0))
+            n_2 = int(np.count_nonzero(second[3] >= 0))
+            pr = np.concatenate([first[0], second[0] + h])
+            pc = np.concatenate([first[1], second[1]])
+            pv = np.concatenate([first[2], second[2]])
+            hr = np.concatenate([first[3][:n_1], second[3][:n_2] + h])
+            hc = np.concatenate([first[4][:n_1], second[4][:n_2]])
+            hv = np.concatenate([first[5][:n_1], second[5][:n_2]])
+            n_h = n_1 + n_2
         # the kernel writes the rows in order, 5 entries each for dr/dP and a packed variable
         # number for dr/dH: compressed rows directly (repeated columns in a row add up, as in
         # any CSR product; no COO conversion)
         n2 = film.size
-        n_h = int(np.count_nonzero(hr >= 0))
         h_ptr = np.zeros(rows.size + 1, dtype=np.int64)
         np.cumsum(np.bincount(hr[:n_h], minlength=rows.size), out=h_ptr[1:])
         d_h = csr(hv[:n_h], hc[:n_h], h_ptr, (rows.size, n2))

@@ -162,6 +162,30 @@ def test_jacobian_rows_follow_the_requested_order() -> None:
     assert np.abs((sub_h - full_h[pick]).toarray()).max() == 0.0
 
 
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_jacobian_triplets_split_over_two_threads_equal_one_call(
+    scheme: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """From ``_SPLIT_TRIPLETS_FROM`` rows the triplets are computed in two halves (two cores) and
+    joined: the same triplets and compressed dr/dH, bit for bit, as one call over all rows."""
+    import hipwear.reynolds as reynolds
+
+    n = 33
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=7)
+    op = _operator(grid, omega, scheme, time_step=DT)
+    rows = _interior_rows(n)[::2]
+    monkeypatch.setattr(reynolds, "_SPLIT_TRIPLETS_FROM", 10**9)
+    (p_row, p_col, p_val), d_h = op.jacobian_parts(pressure, film, rows)
+    monkeypatch.setattr(reynolds, "_SPLIT_TRIPLETS_FROM", 2)
+    (s_row, s_col, s_val), s_h = op.jacobian_parts(pressure, film, rows)
+    for one, split in ((p_row, s_row), (p_col, s_col), (p_val, s_val), (d_h.indptr, s_h.indptr)):
+        np.testing.assert_array_equal(split, one)
+    np.testing.assert_array_equal(s_h.indices, d_h.indices)
+    np.testing.assert_array_equal(s_h.data, d_h.data)
+    assert p_row.max() == rows.size - 1 and d_h.nnz > 5 * rows.size
+
+
 @pytest.mark.parametrize(("scheme", "time_step"), list(itertools.product(SCHEMES, (None, DT))))
 def test_jacobian_diagonal_matches_the_assembled_jacobian(scheme: str, time_step: float | None) -> None:
     """The row-scaling diagonal dr_ii/dP_ii + D00 dr_ii/dH_ii equals that of the assembled parts
