@@ -385,6 +385,7 @@ class PreconditionerBuilder:
             np.flatnonzero(kind == CAVITATED),
             self.interior.size,
             exact_border=False,
+            far_single=True,
         )
 
     def dense_window(self, lin: Linearisation, kind: np.ndarray, window: np.ndarray) -> SchurPreconditioner:

@@ -87,6 +87,12 @@ class SchurPreconditioner:
     dense_split : bool
         ``dense``'s columns are the non-cavitated window nodes, then the cavitated ones (each
         in window order), instead of the window order: no column gather of the dense block.
+    far_single : bool
+        Factorise a far field that SuperLU takes in single precision (:class:`_SuperLU`):
+        the semi-system's (:meth:`hipwear.preconditioners.PreconditionerBuilder.semi_system`),
+        which leaves the elastic couplings to GMRES anyway.  Measured on two semi-system
+        matrices of a 257-node wear update (65025 and 38299 unknowns): 77.6 / 37.3 ms against
+        116.1 / 56.3 ms to factorise, 2.64 / 1.31 ms against 3.95 / 2.44 ms per solve.
     """
 
     def __init__(
@@ -100,6 +106,7 @@ class SchurPreconditioner:
         exact_border: bool,
         far_field: tuple[FloatArray, np.ndarray] | None = None,
         dense_split: bool = False,
+        far_single: bool = False,
     ) -> None:
         size = jac.shape[0]
         keep = ~cavitated
@@ -128,7 +135,7 @@ class SchurPreconditioner:
         # on the helper thread (queued behind the dense block's tasks) while the window's LU is
         # computed here, else here while the helper computes the dense block
         far_rows = None if far_field is None else (far_field[0][f], far_field[1][f])
-        far_args = (ff, fz, f.size, nz_cols, far_rows)
+        far_args = (ff, fz, f.size, nz_cols, far_rows, far_single)
         far_job = start(_far_field_part, *far_args) if n_w > _FAR_ON_HELPER_ABOVE else None
         far: Any = _far_field_part(*far_args) if far_job is None else None  # (solver, y) here
         if not isinstance(dense, np.ndarray):
@@ -200,10 +207,7 @@ class SchurPreconditioner:
         total = self.y.nbytes + self.dense_zc.nbytes + self.a_21.nbytes + self.g.nbytes + self.s_inv.nbytes
         if self.lu_11 is not None:
             total += self.lu_11[0].nbytes + self.lu_11[1].nbytes
-        if isinstance(self.lu_ff, ScaledSymmetricSolver):
-            total += self.lu_ff.nbytes
-        else:
-            total += (self.lu_ff.L.nnz + self.lu_ff.U.nnz) * 12 + 2 * self.lu_ff.perm_c.nbytes
+        total += self.lu_ff.nbytes
         for mat in (self.a_fc, self.a_zc, self.a_zf):
             total += mat.data.nbytes + mat.indices.nbytes + mat.indptr.nbytes
         return int(total + self.f.nbytes + self.z.nbytes + self.c.nbytes)
@@ -284,14 +288,41 @@ class SchurPreconditioner:
 _Block = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
+class _SuperLU:
+    """SuperLU's factorisation of the far field, with its size counted once.
+
+    SuperLU builds L and U anew at every access (2.5 ms per size query at 257 nodes).
+    ``single``: the matrix was rounded to float32 before the factorisation; a solve then rounds
+    the right-hand side to float32 and returns float64 (a preconditioner's accuracy: GMRES runs
+    on the exact double-precision Jacobian).
+    """
+
+    def __init__(self, lu: Any, single: bool) -> None:
+        self._lu = lu
+        self.single = single
+        self.nbytes = int((lu.L.nnz + lu.U.nnz) * (8 if single else 12) + 2 * lu.perm_c.nbytes)
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        """Return A^-1 b (float64) for b of shape (n,) or (n, k)."""
+        if self.single:
+            return np.asarray(self._lu.solve(np.asarray(b, dtype=np.float32)), dtype=float)
+        return np.asarray(self._lu.solve(b))
+
+
 def _far_field_part(
-    ff: _Block, fz: _Block, n_f: int, nz_cols: np.ndarray, far_field: tuple[FloatArray, np.ndarray] | None
+    ff: _Block,
+    fz: _Block,
+    n_f: int,
+    nz_cols: np.ndarray,
+    far_field: tuple[FloatArray, np.ndarray] | None,
+    single: bool = False,
 ) -> tuple[Any, FloatArray]:
     """Return the far field's factorisation and its solves for the coupled window columns ``nz_cols``.
 
     Sparse Cholesky (:class:`~hipwear.cholesky.ScaledSymmetricSolver`) where ``far_field`` gives
     the row scale and elimination rank of a symmetric positive definite block (its positions
-    are those of the far-field nodes), else, or where a pivot is not positive, SuperLU.
+    are those of the far-field nodes), else, or where a pivot is not positive, SuperLU (in single
+    precision with ``single``; :class:`_SuperLU`).
     """
     solver: Any = None
     if far_field is not None:
@@ -303,12 +334,14 @@ def _far_field_part(
     if solver is None:
         # minimum degree on A + A^T: the fluid rows are 5-point stencils, nearly symmetric in
         # structure (fewer fill-ins and a faster factorisation than COLAMD)
+        values = ff[2].astype(np.float32) if single else ff[2]
         solver = spl.splu(
-            sp.csc_matrix((ff[2], (ff[0], ff[1])), shape=(n_f, n_f)),
+            sp.csc_matrix((values, (ff[0], ff[1])), shape=(n_f, n_f)),
             permc_spec="MMD_AT_PLUS_A",
             diag_pivot_thresh=0.1,
             options={"SymmetricMode": True},
         )
+        solver = _SuperLU(solver, single)
     y = solver.solve(_dense_columns(fz, n_f, nz_cols)) if nz_cols.size else np.zeros((n_f, 0))
     return solver, y
 

@@ -150,3 +150,29 @@ def test_row_delta_equals_the_scipy_sum_of_its_parts(seed: int) -> None:
     five = int(np.flatnonzero(rows == 5)[0])
     assert indptr[five + 1] == indptr[five]  # the unchanged row: no (zero) entries
     assert np.all(data != 0.0) and in_window.any() and (~in_window).any()
+
+
+def test_a_single_precision_far_field_solves_to_single_precision() -> None:
+    """``far_single`` (the semi-system's SuperLU far field) factorises in float32 and solves to
+    about float32's rounding of the double-precision factorisation's solution, in double."""
+    rng = np.random.default_rng(4)
+    m = 400
+    local = sp.random(m + 3, m + 3, density=0.01, random_state=rng, format="csr")
+    jac = sp.csr_matrix(local + sp.diags(4.0 + rng.random(m + 3)))  # diagonally dominant, nonsymmetric
+    cavitated = np.sort(rng.choice(m, 30, replace=False)).astype(np.int64)
+    jac = sp.lil_matrix(jac)
+    for c in cavitated:  # identity rows, as the semismooth system's cavitated nodes
+        jac.rows[c], jac.data[c] = [int(c)], [1.0]
+    jac = sp.csr_matrix(jac)
+    args = (jac, np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, 0)), cavitated, m)
+    double = SchurPreconditioner(*args, exact_border=False)
+    single = SchurPreconditioner(*args, exact_border=False, far_single=True)
+    b = rng.standard_normal(m + 3)
+    x_d, x_s = double.solve(b), single.solve(b)
+    assert x_s.dtype == np.float64
+    err = np.max(np.abs(x_s - x_d)) / np.max(np.abs(x_d))
+    assert 0.0 < err < 1e-5
+    np.testing.assert_allclose(jac @ x_d, b, rtol=0, atol=1e-10 * np.abs(b).max())
+    many = single.solve_many(np.column_stack([b, 2 * b]))
+    np.testing.assert_allclose(many[:, 0], x_s, rtol=0, atol=1e-12 * np.abs(x_s).max())
+    assert single.nbytes < double.nbytes
