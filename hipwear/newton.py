@@ -69,14 +69,22 @@ _GMRES_RTOL_MAX = 0.1  # ... and its loosest value near the solution
 _GMRES_REBUILD = 30  # rebuild the preconditioner when GMRES needed more iterations than this
 _KIND_CHANGES = 200  # ... or when more than window/_KIND_CHANGES nodes changed kind
 
-_STORED_REBUILD = 5  # a stored preconditioner (previous cycle) is dropped after more GMRES iterations
+# a stored preconditioner (previous cycle or update) is dropped after more GMRES iterations, and
 # GMRES (restart length, restart cycles) a kept dense-window preconditioner gets before it is rebuilt
 # (the semi-system one, which needs 16-21 iterations even when fresh, gets _GMRES_REBUILD): a fresh
-# dense-window build needs 1.3-1.9 iterations on average, a stale one that fails would run the whole
-# budget first.  Measured, Head 28, wear update 2 (session 18): at 129 nodes 42 of 383 directions
-# started from a stored preconditioner that failed, after 31-34 iterations each (about 1300 of the
-# update's 2000), and 12 of the 83 that passed needed more than 10; at 65 nodes 13 of 352 failed.
-_STALE_DENSE = (10, 1)
+# dense-window build needs 1.3-1.9 iterations on average, a stale one that fails runs the whole
+# budget first.  Measured, Head 28, wear update 2 (session 18, before the row updates of kind
+# changes): at 129 nodes 42 of 383 directions started from a stored preconditioner that failed,
+# after 31-34 iterations each, so the budget became 10 and the drop threshold 5.  With the row
+# updates (sessions 27-29) a stored preconditioner stays good for longer, and each one dropped is
+# rebuilt (40-60 ms at 129 nodes, a GMRES iteration about 1 ms).  Session 30, 8 late 129-node
+# updates resumed at 15 MC, alternating: (5, (10, 1)) 21.7-23.2 s, (10, (10, 1)) 20.6-21.1 s,
+# (15, (15, 1)) 19.7-20.2 s, (30, (30, 1)) 18.4-18.8 s, (45, (45, 1)) 18.4-18.7 s; 65 nodes, 24
+# late updates, 7.16 and 7.19 s against 7.25 and 7.28 s; early updates unchanged at both grids.
+# Full 15 MC runs: 129 nodes 437.5 against 450.2 s (updates 91-150 149.7 against 164.4 s), 65
+# nodes unchanged (updates 29-150 in process 46.3 and 45.1 s against 46.3 and 46.0 s)
+_STORED_REBUILD = 30
+_STALE_DENSE = (30, 1)
 
 # the dense window covers nodes with p above this share of p_max ... (session 12: 3e-2 instead
 # of 1e-2; a 129-node wear update 29.9 against 37.5 s, as many GMRES iterations: the window's

@@ -652,10 +652,11 @@ def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a
     the previous cycle that has moved) is compared with the iterate first: where more nodes
     changed kind since its build than a row update of a stored one replaces
     (``_STORED_ROW_UPDATE_MAX``) it is rebuilt before GMRES starts; else those rows are replaced
-    and it is tried for one GMRES cycle of ``_STALE_DENSE`` (10) iterations, then rebuilt and
-    stored (here it fails: its other rows are the light load's).  Either way the direction is the
-    fresh build's to GMRES accuracy.  (Session 18 gave a stale one three such cycles, 30
-    iterations; session 27 added the kind comparison: docs/performance-log.md.)"""
+    and it is tried for one GMRES cycle of ``_STALE_DENSE`` iterations, then rebuilt and stored
+    if that fails (here with a cycle of 10, the budget of sessions 18-29: its other rows are the
+    light load's); with the default cycle of 30 (session 30) it passes and is kept.  Either way
+    the direction is the fresh build's to GMRES accuracy.  (Session 18 gave a stale one three
+    cycles of 10; session 27 added the kind comparison: docs/performance-log.md.)"""
     from hipwear import newton
     from hipwear.ehl import _prolong
     from hipwear.newton import _STALE_DENSE, NewtonSolver, contact_window
@@ -697,7 +698,20 @@ def test_a_stored_preconditioner_is_rebuilt_where_many_kinds_changed_else_gets_a
         np.testing.assert_allclose(dx, dx_fresh, atol=1e-5 * float(np.abs(dx_fresh).max()))
         return solver
 
-    short_cycle = _STALE_DENSE[0] * _STALE_DENSE[1] + fresh
+    # the default cycle: its changed rows replaced, the stale preconditioner converges in it
+    memory.store_preconditioner(7, stale)
+    prob.memory, prob.memory_key = memory, 7
+    kept = NewtonSolver(prob)
+    dp, dx = kept.newton_direction(it, window, rtol=1e-6, sigma=sigma)
+    assert kept.rebuilds == 0 and fresh < kept.gmres_iterations <= _STALE_DENSE[0] * _STALE_DENSE[1]
+    # another preconditioner, another GMRES iterate of the same system (rtol 1e-6 on the
+    # merit-scaled rows): the pressures agree as the rebuilt ones do, the eccentricity step (about
+    # 1e-12 of the clearance, weighted by the three load rows only) to 1e-4 of itself (4e-5 seen)
+    np.testing.assert_allclose(dp, dp_fresh, atol=1e-5 * float(np.abs(dp_fresh).max()))
+    np.testing.assert_allclose(dx, dx_fresh, rtol=0, atol=1e-4 * float(np.abs(dx_fresh).max()))
+
+    monkeypatch.setattr(newton, "_STALE_DENSE", (10, 1))  # a cycle it cannot pass
+    short_cycle = 10 + fresh
     # its changed rows replaced, then one short GMRES cycle
     assert direction_from(stale).gmres_iterations == short_cycle
     # the same factorisation under the iterate's own kinds: nothing to replace, the same cycle
