@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit, jit_inline
 
 
 @jit
@@ -198,6 +198,17 @@ def compact_rows(indptr, indices, data, rows, n_cols):
     return cols, ptr, idx, val
 
 
+@jit_inline
+def _touch(c, a, mark, value, touched, count):
+    """Start column ``c`` of row ``a`` at 0 the first time the row meets it; return the new count."""
+    if mark[c] != a:
+        mark[c] = a
+        value[c] = 0.0
+        touched[count] = c
+        return count + 1
+    return count
+
+
 @jit
 def row_delta(
     new_indptr,
@@ -244,29 +255,17 @@ def row_delta(
         count = 0
         for p in range(new_indptr[r], new_indptr[r + 1]):
             c = new_indices[p]
-            if mark[c] != a:
-                mark[c] = a
-                value[c] = 0.0
-                touched[count] = c
-                count += 1
+            count = _touch(c, a, mark, value, touched, count)
             value[c] += new_data[p]
         for p in range(old_indptr[r], old_indptr[r + 1]):
             c = old_indices[p]
-            if mark[c] != a:
-                mark[c] = a
-                value[c] = 0.0
-                touched[count] = c
-                count += 1
+            count = _touch(c, a, mark, value, touched, count)
             value[c] -= old_data[p]
         window_row = in_window[a]
         if window_row:
             for j in range(win_cols.size):
                 c = win_cols[j]
-                if mark[c] != a:
-                    mark[c] = a
-                    value[c] = 0.0
-                    touched[count] = c
-                    count += 1
+                count = _touch(c, a, mark, value, touched, count)
                 value[c] += elastic[e, j]
             e += 1
         cols = np.sort(touched[:count])
