@@ -300,7 +300,19 @@ class _SuperLU:
     def __init__(self, lu: Any, single: bool) -> None:
         self._lu = lu
         self.single = single
-        self.nbytes = int((lu.L.nnz + lu.U.nnz) * (8 if single else 12) + 2 * lu.perm_c.nbytes)
+        self._nbytes: int | None = None
+
+    @property
+    def nbytes(self) -> int:
+        """Approximate memory held by the factors (bytes), counted at the first query only.
+
+        Lazily: a solve that keeps nothing (no :class:`~hipwear.preconditioners.SolveMemory`)
+        never asks, and L and U are not built for it.
+        """
+        if self._nbytes is None:
+            lu = self._lu
+            self._nbytes = int((lu.L.nnz + lu.U.nnz) * (8 if self.single else 12) + 2 * lu.perm_c.nbytes)
+        return self._nbytes
 
     def solve(self, b: FloatArray) -> FloatArray:
         """Return A^-1 b (float64) for b of shape (n,) or (n, k)."""
