@@ -2,8 +2,8 @@
 
 ``run`` validates everything (parameters, gait, output file) before it computes or writes
 anything; then it writes the results file after every geometry update (atomically,
-:func:`hipwear.results.write_results`, on a forked process beside the march:
-:class:`hipwear.results_writer.ResultsWriter`), so an interrupted run keeps all finished updates
+:func:`hipwear.results.write_results`, appending the new update on a helper thread beside
+the march: :class:`hipwear.results_writer.ResultsWriter`), so an interrupted run keeps all finished updates
 and ``--resume`` continues it.  Exit codes as in :mod:`hipwear.cli` (2 bad input, 3 numerical
 failure; 130 interrupted).
 """
@@ -207,7 +207,7 @@ def _run_wear(args: argparse.Namespace) -> int:
     from .errors import SimulationError
 
     try:
-        with ResultsWriter(args.out) as writer:  # each write on a forked process, waited for at the end
+        with ResultsWriter(args.out) as writer:  # each write on a helper thread, waited for at the end
             for snap in sim.snapshots():
                 if len(sim.history) >= len(sim.file_history):  # the file holds the repeated ones already
                     writer.submit(sim)

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import os
 import shutil
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -370,38 +368,105 @@ def test_results_file_errors(tmp_path: Path, finished: tuple[Simulation, Path]) 
         load_simulation(path, cycles=INTERVAL)
 
 
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="the background writer forks (POSIX)")
-def test_the_background_writer_writes_what_a_direct_write_does(
+def _same_file(expected: Path, actual: Path) -> None:
+    """Assert two results files hold the same dataset: values, dims, coordinates, attributes
+    (but the time of writing)."""
+    x, y = open_results(expected), open_results(actual)
+    for ds in (x, y):
+        del ds.attrs["written"]
+    assert y.identical(x)
+
+
+def test_appended_results_equal_a_full_write_at_every_update(
+    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The writer's later writes append the new update to a copy of its last file
+    (hipwear.results.commit_results); each file equals a full write of the same history."""
+    import hipwear.results as results
+
+    appended: list[bool] = []
+
+    def spy(*args: object) -> bool:
+        appended.append(results_append(*args))  # type: ignore[arg-type]
+        return appended[-1]
+
+    results_append = results._append
+    monkeypatch.setattr(results, "_append", spy)
+    sim, _ = finished
+    history = sim.history
+    out = tmp_path / "appended.nc"
+    try:
+        for background in (True, False):
+            writer = ResultsWriter(out, background=background)
+            for k in range(1, UPDATES + 1):
+                sim.history = history[:k]
+                writer.submit(sim)
+                writer.wait()
+                write_results(sim, tmp_path / "full.nc")
+                _same_file(tmp_path / "full.nc", out)
+            writer.close()
+    finally:
+        sim.history = history
+    # the first write of each writer is a full one; the later ones append (4 calls, all succeed)
+    assert appended == [True] * 2 * (UPDATES - 1)
+
+
+def test_a_file_changed_behind_the_writer_is_rewritten_in_full(
     tmp_path: Path, finished: tuple[Simulation, Path]
 ) -> None:
     sim, path = finished
-    out = tmp_path / "bg.nc"
-    writer = ResultsWriter(out, background=True)
-    writer.submit(sim)
-    # the child writes the simulation as it was at the fork: what happens here after it does not count
     history = sim.history
-    sim.history = history[:1]
+    out = tmp_path / "x.nc"
+    writer = ResultsWriter(out, background=False)
     try:
-        os.kill(writer._child[0], signal.SIGINT)  # Ctrl-C reaches the child too; it finishes the write
+        sim.history = history[:2]
+        writer.submit(sim)
+        sim.history = history[:1]
+        write_results(sim, out)  # another program put a shorter file there
+        sim.history = history
+        writer.submit(sim)
+    finally:
+        sim.history = history
+    _same_file(path, out)
+    to_dataset(sim).to_netcdf(out, engine="netcdf4")  # the same updates, but no unlimited dimension
+    assert write_results(sim, out, written=UPDATES - 1) == out
+    _same_file(path, out)
+
+
+def test_the_background_writer_writes_the_results_as_they_were_at_submit(
+    tmp_path: Path, finished: tuple[Simulation, Path]
+) -> None:
+    """What the run changes after submit() returns (history, wear depths in place) is not written."""
+    sim, path = finished
+    out = tmp_path / "bg.nc"
+    writer = ResultsWriter(out)
+    assert writer.background
+    history, cup, head = sim.history, sim.state.cup_depth.copy(), sim.state.head_depth.copy()
+    writer.submit(sim)
+    sim.history = history[:1]
+    sim.state.cup_depth[...] = -1.0
+    sim.state.head_depth[...] = -1.0
+    try:
         writer.close()
     finally:
         sim.history = history
-    assert_same_results(open_results(path), open_results(out), rtol=0.0)
-    assert open_results(out).sizes["cycle"] == UPDATES
+        np.copyto(sim.state.cup_depth, cup)
+        np.copyto(sim.state.head_depth, head)
+    _same_file(path, out)
     assert not list(tmp_path.glob(".*.tmp"))
-    assert writer._child is None
+    assert writer._thread is None
     writer.close()  # nothing in flight: nothing to wait for
 
 
-@pytest.mark.skipif(not hasattr(os, "fork"), reason="the background writer forks (POSIX)")
 def test_a_failed_background_write_is_raised_by_the_next_call(
     tmp_path: Path, finished: tuple[Simulation, Path]
 ) -> None:
     sim, _ = finished
     writer = ResultsWriter(tmp_path / "gone" / "x.nc", background=True)
-    writer.submit(sim)  # the folder does not exist: the child fails
+    writer.submit(sim)  # the folder does not exist: the write fails on the helper thread
     with pytest.raises(ResultsFileError, match=r"cannot write results to .*gone"):
         writer.close()
+    writer.close()  # the failure is reported once
     direct = ResultsWriter(tmp_path / "gone" / "x.nc", background=False)
     with pytest.raises(ResultsFileError, match=r"cannot write results to .*gone"):
         direct.submit(sim)
