@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from ._lapack import lu_solve
 from .grid import FloatArray
 
 __all__ = ["MAX_CAPACITANCE_CONDITION", "Factorised", "RowUpdatedSolver", "row_updated"]
@@ -97,7 +98,7 @@ class RowUpdatedSolver:
     def solve(self, b: FloatArray) -> FloatArray:
         """Return (M + E_F Delta)^-1 b."""
         y = self.base.solve(b)
-        t = sla.lu_solve(self._lu, self._delta @ y, check_finite=False)
+        t = lu_solve(self._lu, np.asarray(self._delta @ y))
         return np.asarray(y - self._w @ t)
 
 

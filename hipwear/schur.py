@@ -22,6 +22,7 @@ import scipy.sparse.linalg as spl
 
 from ._kernels.blocks import split_blocks
 from ._kernels.schur_solve import far_field_solve, far_field_solve_many
+from ._lapack import lu_solve
 from ._parallel import start
 from ._sparse import csr
 from .cholesky import ScaledSymmetricSolver
@@ -191,10 +192,11 @@ class SchurPreconditioner:
 
     def _solve_11(self, rhs: FloatArray) -> FloatArray:
         """Return A11^-1 rhs (the window block; in single precision where it was factorised so)."""
+        lu_11 = self.lu_11
+        assert lu_11 is not None  # called only with window nodes
         if self.single:
-            out = sla.lu_solve(self.lu_11, rhs.astype(np.float32), trans=1, check_finite=False)
-            return np.asarray(out, dtype=float)
-        return np.asarray(sla.lu_solve(self.lu_11, rhs, trans=1, check_finite=False))
+            return lu_solve(lu_11, rhs.astype(np.float32), trans=1).astype(float)
+        return lu_solve(lu_11, rhs.astype(float, copy=False), trans=1)
 
     @staticmethod
     def factorised_in_single(window_unknowns: int) -> bool:
