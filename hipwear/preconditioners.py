@@ -351,9 +351,12 @@ class PreconditionerBuilder:
         flat = int(self.interior[node])
         if kind == FLUID:
             a = int(np.searchsorted(lin.fluid_pos, node))
-            row = lin.d_h[a]
-            dep = np.asarray(row.indices, dtype=np.int64)
-            return np.asarray(row.data @ self.dense_elastic(dep, window))
+            # row a of dr/dH straight from the compressed rows (scipy's row indexing builds a
+            # matrix: about 57 us per row under cProfile, 34000 rows in a 65-node run)
+            d_h = lin.d_h
+            part = slice(int(d_h.indptr[a]), int(d_h.indptr[a + 1]))
+            dep = np.asarray(d_h.indices[part], dtype=np.int64)
+            return np.asarray(d_h.data[part] @ self.dense_elastic(dep, window))
         if kind == FLOOR:
             out = self.dense_elastic(np.array([flat], dtype=np.int64), window)[0]
             out[np.searchsorted(window, flat)] -= self.prob.d00
