@@ -185,16 +185,12 @@ class NewtonSolver:
         prob = self.prob
         m = self.interior.size
         kind = it.kind
-        fluid_rows = self.interior[kind == FLUID]
-        (p_row, p_col, p_val), d_h = prob.operator.jacobian_parts(it.pressure, it.film, fluid_rows)
-        # reduced column numbering: interior nodes (0..m-1) then X (m..m+2)
-        to_red = self.idx_of
-        cols_red = to_red[p_col]
-        keep = cols_red >= 0
         fluid_pos = np.flatnonzero(kind == FLUID)
-        rows_red = fluid_pos[p_row[keep]]
-        cols_red = cols_red[keep]
-        vals = p_val[keep]
+        # dr/dP in the reduced numbering (interior nodes 0..m-1, then X: m..m+2), boundary columns
+        # dropped; row r of the fluid rows is reduced row fluid_pos[r]
+        (rows_red, cols_red, vals), d_h = prob.operator.jacobian_reduced(
+            it.pressure, it.film, self.interior[fluid_pos], self.idx_of, fluid_pos
+        )
         # dr/dX = dr/dH * (-r_hat)
         drdx = -(d_h @ prob.rigid_shape)  # (n_fluid, 3)
         cav_pos = np.flatnonzero(kind == CAVITATED)

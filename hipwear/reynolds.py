@@ -190,38 +190,86 @@ class ReynoldsOperator:
         """Return :meth:`jacobian` with dr/dP as triplets (row position, flat column, value).
 
         Five entries per row, rows in the order of ``rows``: the coordinate form of the CSR
-        dr/dP, without building it (the Newton linearisation maps the columns itself).
+        dr/dP, without building it.
+        """
+        halves = self._triplet_halves(pressure, film, rows)
+        if len(halves) == 1:
+            _, (pr, pc, pv, *_) = halves[0]
+        else:
+            (_, first), (h, second) = halves
+            pr = np.concatenate([first[0], second[0] + h])
+            pc = np.concatenate([first[1], second[1]])
+            pv = np.concatenate([first[2], second[2]])
+        return (pr, pc, pv), self._film_jacobian(halves, rows.size, film.size)
+
+    def jacobian_reduced(
+        self,
+        pressure: FloatArray,
+        film: FloatArray,
+        rows: np.ndarray,
+        to_red: np.ndarray,
+        positions: np.ndarray,
+    ) -> tuple[tuple[np.ndarray, np.ndarray, FloatArray], sp.csr_matrix]:
+        """Return :meth:`jacobian_parts` with dr/dP's triplets in the Newton system's numbering.
+
+        An entry of row position r and flat column c becomes (``positions[r]``, ``to_red[c]``);
+        columns with ``to_red[c] < 0`` (boundary nodes, P = 0) are dropped.  The same entries, in
+        the same order, as mapping :meth:`jacobian_parts`'s triplets with NumPy (one compiled
+        pass instead of five array passes per linearisation, :meth:`hipwear.newton.NewtonSolver.linearise`).
+        """
+        halves = self._triplet_halves(pressure, film, rows)
+        size = sum(part[0].size for _, part in halves)
+        rows_red = np.empty(size, dtype=np.int64)
+        cols_red = np.empty(size, dtype=np.int64)
+        vals = np.empty(size)
+        to_red = np.ascontiguousarray(to_red, dtype=np.int64)
+        positions = np.ascontiguousarray(positions, dtype=np.int64)
+        k = 0
+        for offset, (pr, pc, pv, *_) in halves:
+            k = kern.reduce_triplets(pr, pc, pv, offset, to_red, positions, rows_red, cols_red, vals, k)
+        d_h = self._film_jacobian(halves, rows.size, film.size)
+        return (rows_red[:k], cols_red[:k], vals[:k]), d_h
+
+    def _triplet_halves(
+        self, pressure: FloatArray, film: FloatArray, rows: np.ndarray
+    ) -> list[tuple[int, tuple[np.ndarray, ...]]]:
+        """Return the triplets of :func:`hipwear._kernels.reynolds.jacobian_triplets` for ``rows``.
+
+        As (first row position, arrays): one part or, from ``_SPLIT_TRIPLETS_FROM`` rows, two
+        halves computed on the two cores (each row's entries depend on that row alone).
         """
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         _check_interior_rows(rows, film.shape)
         args = (pressure, film, *self._coefficients())
         if rows.size < _SPLIT_TRIPLETS_FROM:
-            pr, pc, pv, hr, hc, hv = kern.empty_triplets(rows.size)
-            kern.jacobian_triplets(*args, rows, pr, pc, pv, hr, hc, hv)
-            n_h = int(np.count_nonzero(hr >= 0))
-        else:
-            # two halves of the rows on the two cores (each row's entries depend on that row
-            # alone), joined in row order: the same triplets as one call
-            h = rows.size // 2
-            first, second = kern.empty_triplets(h), kern.empty_triplets(rows.size - h)
-            run_pair(kern.jacobian_triplets, (*args, rows[:h], *first), (*args, rows[h:], *second))
-            n_1 = int(np.count_nonzero(first[3] >= 0))
-            n_2 = int(np.count_nonzero(second[3] >= 0))
-            pr = np.concatenate([first[0], second[0] + h])
-            pc = np.concatenate([first[1], second[1]])
-            pv = np.concatenate([first[2], second[2]])
-            hr = np.concatenate([first[3][:n_1], second[3][:n_2] + h])
-            hc = np.concatenate([first[4][:n_1], second[4][:n_2]])
-            hv = np.concatenate([first[5][:n_1], second[5][:n_2]])
-            n_h = n_1 + n_2
-        # the kernel writes the rows in order, 5 entries each for dr/dP and a packed variable
-        # number for dr/dH: compressed rows directly (repeated columns in a row add up, as in
-        # any CSR product; no COO conversion)
-        n2 = film.size
-        h_ptr = np.zeros(rows.size + 1, dtype=np.int64)
-        np.cumsum(np.bincount(hr[:n_h], minlength=rows.size), out=h_ptr[1:])
-        d_h = csr(hv[:n_h], hc[:n_h], h_ptr, (rows.size, n2))
-        return (pr, pc, pv), d_h
+            part = kern.empty_triplets(rows.size)
+            kern.jacobian_triplets(*args, rows, *part)
+            return [(0, part)]
+        h = rows.size // 2
+        first, second = kern.empty_triplets(h), kern.empty_triplets(rows.size - h)
+        run_pair(kern.jacobian_triplets, (*args, rows[:h], *first), (*args, rows[h:], *second))
+        return [(0, first), (h, second)]
+
+    @staticmethod
+    def _film_jacobian(
+        halves: list[tuple[int, tuple[np.ndarray, ...]]], n_rows: int, n2: int
+    ) -> sp.csr_matrix:
+        """Return dr/dH in compressed rows from the triplet parts of :meth:`_triplet_halves`.
+
+        The kernel writes the rows in order and a packed variable number of dr/dH entries per
+        row: compressed rows directly (repeated columns in a row add up, as in any CSR product).
+        """
+        size = sum(part[3].size for _, part in halves)
+        small = max(n2, size) < np.iinfo(np.int32).max  # scipy keeps int32 indices then
+        index = np.int32 if small else np.int64
+        counts = np.zeros(n_rows + 1, dtype=index)
+        h_col = np.empty(size, dtype=index)
+        h_val = np.empty(size)
+        k = 0
+        for offset, (_, _, _, hr, hc, hv) in halves:
+            k = kern.pack_film_triplets(hr, hc, hv, offset, counts, h_col, h_val, k)
+        h_ptr = np.cumsum(counts, dtype=index)
+        return csr(h_val[:k], h_col[:k], h_ptr, (n_rows, n2))
 
     def jacobian_diagonal(
         self, pressure: FloatArray, film: FloatArray, rows: np.ndarray, self_compliance: float

@@ -353,3 +353,38 @@ def complementarity(P, r, H, sigma, nodes, h0, d00, floor, kind, phi):
                     k = 2
         kind[q] = k
         phi[q] = best
+
+
+@jit
+def reduce_triplets(pr, pc, pv, offset, to_red, positions, rows_red, cols_red, vals, k):
+    """Write the dr/dP triplets ``(pr + offset, pc, pv)`` in a reduced numbering from slot ``k``.
+
+    An entry's row becomes ``positions[pr + offset]``, its column ``to_red[pc]``; entries whose
+    column has ``to_red < 0`` (boundary nodes) are left out.  Returns the next free slot.
+    """
+    for e in range(pr.size):
+        c = to_red[pc[e]]
+        if c >= 0:
+            rows_red[k] = positions[pr[e] + offset]
+            cols_red[k] = c
+            vals[k] = pv[e]
+            k += 1
+    return k
+
+
+@jit
+def pack_film_triplets(hr, hc, hv, offset, counts, h_col, h_val, k):
+    """Append the dr/dH triplets of :func:`jacobian_triplets` (valid ones first, then row -1).
+
+    ``counts[offset + r + 1]`` is raised by one per entry of row r; the columns and values go
+    to ``h_col``, ``h_val`` from slot ``k``.  Returns the next free slot.
+    """
+    for e in range(hr.size):
+        r = hr[e]
+        if r < 0:
+            break
+        counts[offset + r + 1] += 1
+        h_col[k] = hc[e]
+        h_val[k] = hv[e]
+        k += 1
+    return k

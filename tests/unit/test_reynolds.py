@@ -186,6 +186,47 @@ def test_jacobian_triplets_split_over_two_threads_equal_one_call(
     assert p_row.max() == rows.size - 1 and d_h.nnz > 5 * rows.size
 
 
+@pytest.mark.parametrize("split", [False, True])
+def test_reduced_triplets_and_film_jacobian_equal_their_numpy_construction(
+    split: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``jacobian_reduced`` maps dr/dP's triplets to a reduced numbering in one compiled pass, and
+    dr/dH is compressed from the kernel's packed triplets: entry for entry what the NumPy
+    construction (which the Newton linearisation used before) gives, in one part or two halves."""
+    import hipwear._kernels.reynolds as kern
+    import hipwear.reynolds as reynolds
+
+    n = 33
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=11)
+    op = _operator(grid, omega, "limited", time_step=DT)
+    interior = _interior_rows(n)
+    rng = np.random.default_rng(5)
+    positions = np.sort(rng.choice(interior.size, size=interior.size // 2, replace=False))
+    rows = interior[positions]
+    to_red = -np.ones(n * n, dtype=np.int64)
+    to_red[interior] = np.arange(interior.size)
+    monkeypatch.setattr(reynolds, "_SPLIT_TRIPLETS_FROM", 2 if split else 10**9)
+    (p_row, p_col, p_val), d_h = op.jacobian_parts(pressure, film, rows)
+    (r_red, c_red, v_red), d_h2 = op.jacobian_reduced(pressure, film, rows, to_red, positions)
+    cols = to_red[p_col]
+    keep = cols >= 0
+    assert not np.all(keep)  # rows next to the boundary have boundary columns
+    np.testing.assert_array_equal(r_red, positions[p_row[keep]])
+    np.testing.assert_array_equal(c_red, cols[keep])
+    np.testing.assert_array_equal(v_red, p_val[keep])
+    # dr/dH as compressed before: rows counted by bincount, the packed entries in kernel order
+    pr, pc, pv, hr, hc, hv = kern.empty_triplets(rows.size)
+    kern.jacobian_triplets(pressure, film, *op._coefficients(), rows, pr, pc, pv, hr, hc, hv)
+    n_h = int(np.count_nonzero(hr >= 0))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(hr[:n_h], minlength=rows.size))])
+    for mat in (d_h, d_h2):
+        assert mat.shape == (rows.size, n * n) and mat.indices.dtype == np.int32
+        np.testing.assert_array_equal(mat.indptr, indptr)
+        np.testing.assert_array_equal(mat.indices, hc[:n_h])
+        np.testing.assert_array_equal(mat.data, hv[:n_h])
+
+
 @pytest.mark.parametrize(("scheme", "time_step"), list(itertools.product(SCHEMES, (None, DT))))
 def test_jacobian_diagonal_matches_the_assembled_jacobian(scheme: str, time_step: float | None) -> None:
     """The row-scaling diagonal dr_ii/dP_ii + D00 dr_ii/dH_ii equals that of the assembled parts
