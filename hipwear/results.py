@@ -27,7 +27,9 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
 The cycle-``k`` films and pressures are those of the periodic cycle whose wear the update to
 ``cycles[k]`` added (geometry of update ``k - 1``; unworn for ``k = 0``), see
 :mod:`hipwear.simulation`.  Files are written to a temporary file in the same folder and renamed
-over the target (:func:`write_results`), so a killed run leaves the previous complete file.
+over the target (:func:`write_results`), so a killed run leaves the previous complete file;
+a running simulation's file is a copy of the last one with the new update appended along
+``cycle``, an unlimited dimension (:func:`commit_results`, :mod:`hipwear.results_writer`).
 They are written by the netCDF-C library (``netCDF4``: 0.06-0.07 s for a 65-node 15 MC file of
 37 MB, against 0.27 s by ``h5netcdf``, whose set-up costs about 10 ms per variable; measured in
 session 24) and read by ``h5netcdf``; both are netCDF-4 (HDF5) files.
@@ -81,23 +83,15 @@ def _per_cycle(history: list[Snapshot], getter: Any) -> FloatArray:
     return np.array([getter(s) for s in history], dtype=float)
 
 
-def to_dataset(sim: Simulation, first: int = 0) -> xr.Dataset:
+def to_dataset(sim: Simulation) -> xr.Dataset:
     """Return the results of ``sim`` (all updates so far) as an ``xarray.Dataset`` (module docstring).
-
-    Parameters
-    ----------
-    sim : Simulation
-        The simulation, after at least one update.
-    first : int, optional
-        Leave out the first ``first`` updates (the rows of dimension ``cycle``; the rest of the
-        dataset is the same): what :func:`write_results` appends to a file that holds them.
 
     Raises
     ------
     ResultsFileError
         If no update has been run yet (nothing to save).
     """
-    return ResultsUpdate.of(sim, first).dataset()
+    return ResultsUpdate.of(sim).dataset()
 
 
 def _cycle_variables(history: list[Snapshot]) -> dict[str, xr.Variable]:
