@@ -23,21 +23,45 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from functools import cache
 from typing import Any
 
 from .errors import InvalidParameterError
 
-__all__ = ["run_pair", "start", "start_shared", "thread_count"]
+__all__ = ["run_pair", "single_thread", "start", "start_shared", "thread_count"]
 
 _POOL: ThreadPoolExecutor | None = None
 _LOCK = threading.Lock()
 
 
+_LOCAL = threading.local()  # .single: this thread runs its pairs itself (:func:`single_thread`)
+
+
+@contextmanager
+def single_thread() -> Iterator[None]:
+    """Run this thread's pairs and started work on this thread only while the block runs.
+
+    For work that has the other core busy already (the second half of a split gait-cycle pass in
+    a worker process, :mod:`hipwear.cycle_worker`); the results are the same (module docstring).
+    """
+    before = getattr(_LOCAL, "single", False)
+    _LOCAL.single = True
+    try:
+        yield
+    finally:
+        _LOCAL.single = before
+
+
 def thread_count() -> int:
-    """Return the threads the smoother may use: ``HIPWEAR_THREADS`` (1 or 2), else 2 on 2+ cores."""
+    """Return the threads the smoother may use: ``HIPWEAR_THREADS`` (1 or 2), else 2 on 2+ cores.
+
+    1 inside :func:`single_thread`.
+    """
+    if getattr(_LOCAL, "single", False):
+        return 1
     raw = os.environ.get("HIPWEAR_THREADS")
     if raw is None:
         return 2 if _cores() >= 2 else 1

@@ -223,6 +223,8 @@ def _run_wear(args: argparse.Namespace) -> int:
         progress.close()
         kept = f"{args.out} holds the {len(sim.history)} finished updates" if sim.history else "nothing saved"
         raise SimulationError(f"{exc} ({kept})", exc.result) from exc
+    finally:
+        sim.close()
     progress.close()
     last = sim.history[-1]
     print(

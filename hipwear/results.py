@@ -314,7 +314,17 @@ def _prior_vars(prior: PriorCycle | None) -> dict[str, xr.Variable]:
         "restart_prior_start_film": xr.Variable(
             ("theta", "phi"), prior.start_film, {"units": "m", "long_name": doc + "h at the start step"}
         ),
-    }
+    } | (
+        {}
+        if prior.split_film is None
+        else {
+            "restart_prior_split_film": xr.Variable(
+                ("theta", "phi"),
+                prior.split_film,
+                {"units": "m", "long_name": doc + "h before the split pass's second half"},
+            )
+        }
+    )
 
 
 def check_writable(path: str | Path, force: bool = False) -> Path:
@@ -603,6 +613,7 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
             pressure=ds["restart_prior_pressure"].values,
             eccentricity_m=ds["restart_prior_eccentricity"].values,
             start_film=ds["restart_prior_start_film"].values,
+            split_film=ds["restart_prior_split_film"].values if "restart_prior_split_film" in ds else None,
         )
     restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values), prior)
     history = _history(ds)

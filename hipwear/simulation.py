@@ -75,6 +75,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult
+from .cycle_worker import WearGap, half_solver
 from .ehl import MEMORY_GRID_LIMIT, SteadyResult, admissible_pressure
 from .errors import ConvergenceError, InvalidParameterError, SimulationError
 from .gait import GaitProfile, load_profile
@@ -212,19 +213,24 @@ class PriorCycle:
         Eccentricity of each step (m).
     start_film : ndarray, shape (n, n)
         Film (m) of the step the march starts from (``CycleSolver.warm_start_step - 1``).
+    split_film : ndarray, shape (n, n), or None
+        Film (m) of the step before the second half of a split pass (``CycleSolver.split_step -
+        1``, :mod:`hipwear.cycle_split`); None in files written before it was kept.
     """
 
     pressure: FloatArray = field(repr=False)
     eccentricity_m: FloatArray
     start_film: FloatArray = field(repr=False)
+    split_film: FloatArray | None = field(default=None, repr=False)
 
     @classmethod
-    def of(cls, steps: tuple[SteadyResult, ...], start_step: int) -> PriorCycle:
+    def of(cls, steps: tuple[SteadyResult, ...], start_step: int, split_step: int) -> PriorCycle:
         """Return the part of the periodic cycle ``steps`` that :meth:`Simulation.warm_start` reads."""
         return cls(
             pressure=np.stack([np.asarray(s.pressure) for s in steps]),
             eccentricity_m=np.stack([np.asarray(s.eccentricity_m, dtype=float) for s in steps]),
             start_film=np.array(steps[start_step].film, dtype=float),
+            split_film=np.array(steps[split_step].film, dtype=float),
         )
 
 
@@ -314,7 +320,6 @@ class Simulation:
             periodic_tolerance=self.settings.periodic_tolerance,
             kernel=kernel,
             callback=self._on_step,
-            gap=self._gap,
         )
         grid = self.solver.grid
         self.head_grid = HeadGrid.matching(grid)
@@ -323,6 +328,11 @@ class Simulation:
         # to 129 nodes (133 MB there; none at 257, whose memory goal is 2 GB)
         budget = SAMPLING_BUDGET_MB if grid.n <= MEMORY_GRID_LIMIT else 0.0
         self._plans = SamplingPlans(grid, self.head_grid, budget)
+        self._wear_gap = WearGap(self.state, self.profile, self._plans)
+        self.solver.gap = self._wear_gap
+        split = self.settings.split_cycle
+        if split == "on" or (split == "auto" and grid.n <= MEMORY_GRID_LIMIT):
+            self.solver.halves = half_solver(self.solver, self._depths, budget)
         samples = self.profile.sample(self.settings.steps, self.settings.kinematics)
         self._rotations: FloatArray = samples["Q"]
         self._speeds = np.stack([sliding_speed(grid, w) for w in samples["omega"]])
@@ -336,8 +346,6 @@ class Simulation:
         # the snapshots of the results file this simulation was loaded from: its next updates
         # repeat those after its restart state (hipwear.results.load_simulation)
         self.file_history: list[Snapshot] = []
-        self._worn = False
-        self._gaps: dict[float, FloatArray] = {}  # wear gap by time within the cycle, this geometry
         self._cycle_volume = math.nan
         self._run_volumes: list[float] = []  # cup wear per cycle (m^3) of each complete pass of a solver run
         self._run_rates: list[FloatArray] = []  # wear rate per step (step order), the latest pass's
@@ -366,17 +374,9 @@ class Simulation:
         return float(self.solver.time_step)
 
     # ------------------------------------------------------------------ hooks into the cycle solver
-    def _gap(self, t: float) -> FloatArray:
-        """Extra gap opened by wear at time t (s): d_c + d_h(Q(t)^T r_hat) (m), model.md section 2."""
-        if not self._worn:
-            return np.zeros(self.grid.shape)
-        # the same steps recur in every cycle of an update: each head sampling is done once per update
-        gap = self._gaps.get(t)
-        if gap is None:
-            gap = self.state.depth_on_cup(self.profile.rotation(t), plans=self._plans)
-            gap.setflags(write=False)
-            self._gaps[t] = gap
-        return gap
+    def _depths(self) -> tuple[FloatArray, FloatArray] | None:
+        """Return the wear depths (cup, head; m) the gap is sampled from, None before any wear."""
+        return (self.state.cup_depth, self.state.head_depth) if self._wear_gap.worn else None
 
     def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
         # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase); a
@@ -419,6 +419,7 @@ class Simulation:
         limit = self.settings.max_cycles_per_update
         restart = self.restart
         initial, start_film = self.warm_start()
+        split_film = self.split_film()
         reference = None if restart is None else restart.record
         ref_volume = None if restart is None else restart.cycle_volume_m3
         solved = 0
@@ -436,6 +437,7 @@ class Simulation:
                     new_geometry=new_geometry,
                     start_film=start_film,
                     keep_memory=keep_preconditioners,
+                    split_film=split_film,
                 )
             except ConvergenceError as exc:
                 raise SimulationError(
@@ -456,7 +458,7 @@ class Simulation:
                 )
             initial, reference, ref_volume = result.steps, result.last, volumes[-1]
             new_geometry = False
-            start_film = None
+            start_film = split_film = None
         wear = self._cycle_wear(self._run_rates)
         self._cycle_volume = volumes[-1]
         return result, wear, solved
@@ -492,6 +494,24 @@ class Simulation:
             steps.append(replace(step, pressure=admissible_pressure(pressure), eccentricity_m=ecc))
         film = np.clip(now + r * (now - prior.start_film), 0.5 * now, 2.0 * now)
         return tuple(steps), film
+
+    def split_film(self) -> FloatArray | None:
+        """Return the predicted film (m) before the second half of the next update's split pass.
+
+        The film of the restart cycle's step ``CycleSolver.split_step - 1`` extrapolated as
+        :meth:`warm_start` extrapolates the start film (and clipped the same way); None where it
+        cannot be (before the third update, or a file without the earlier cycle's split film):
+        the split pass then starts its second half from the restart cycle's own film there.
+        """
+        restart = self.restart
+        prior = None if restart is None else restart.prior
+        if restart is None or prior is None or prior.split_film is None or len(self.history) < 2:
+            return None
+        now = np.asarray(restart.steps[self.solver.split_step - 1].film)
+        if not np.all(now > 0.0):
+            return None
+        r = self.history[-1].interval / self.history[-2].interval
+        return np.clip(now + r * (now - prior.split_film), 0.5 * now, 2.0 * now)
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
@@ -573,10 +593,14 @@ class Simulation:
             )
             self._lineage_updates = 1
         self.state.update(cup, head, interval)
-        self._worn = True
-        self._gaps.clear()
+        self._wear_gap.worn = True
+        self._wear_gap.reset()
         before = self.restart
-        prior = None if before is None else PriorCycle.of(before.steps, self.solver.warm_start_step - 1)
+        prior = (
+            None
+            if before is None
+            else PriorCycle.of(before.steps, self.solver.warm_start_step - 1, self.solver.split_step - 1)
+        )
         self.restart = RestartState(result.steps, record, self._cycle_volume, prior)
         seconds = (
             time.perf_counter() - t0 + (self.history[-1].seconds if self.history else self.seconds_before)
@@ -626,6 +650,17 @@ class Simulation:
         while not self.finished:
             yield self.step()
 
+    def close(self) -> None:
+        """End the worker process of the split passes, if one runs (:mod:`hipwear.cycle_worker`).
+
+        Also done when the simulation is collected or the interpreter exits; a later update
+        starts a new worker, with nothing stored (its results then differ from a run that kept
+        it at the level of the Newton tolerance, as after a resume).
+        """
+        close = getattr(self.solver.halves, "close", None)
+        if close is not None:
+            close()
+
     def run(self) -> list[Snapshot]:
         """Run to ``settings.cycles`` and return all snapshots (:attr:`history`)."""
         for _ in self.snapshots():
@@ -659,8 +694,9 @@ class Simulation:
         self.history = list(history)
         self.restart = restart
         self._cycle_volume = restart.cycle_volume_m3
-        self._worn = bool(history)
-        self._gaps.clear()
+        self._wear_gap.state = self.state
+        self._wear_gap.worn = bool(history)
+        self._wear_gap.reset()
         self.seconds_before = float(seconds)
         # nothing stored: the next update starts a lineage, as it did in the run saved
         self.lineage = None

@@ -71,13 +71,16 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ._memory import limit_heap_growth, trim_heap
+from ._parallel import single_thread
 from .cycle_records import CycleRecord, CycleResult, periodicity_change, state_defect
+from .cycle_split import HalfJob, HalfSolver, accepts_prediction, split_position
 from .ehl import (
     MEMORY_BUDGET_MB,
     MEMORY_GRID_LIMIT,
@@ -220,6 +223,14 @@ class CycleSolver:
         the start of every :meth:`run` unless it is asked to keep it (``keep_memory``).  The
         coarse cycle of a grid-sequenced cold start keeps at most ``COARSE_MEMORY_BUDGET_MB``
         (768 MB), which bounds the peak of a 257-node cold start.
+
+    Attributes
+    ----------
+    halves : HalfSolver or None
+        Where the second half of a warm run's first pass is solved (:mod:`hipwear.cycle_split`;
+        :class:`hipwear.Simulation` sets it); None (default): every pass is one march.
+    split_outcomes : list of (float, bool)
+        Each split pass's prediction defect and whether it was accepted.
     """
 
     def __init__(
@@ -288,11 +299,34 @@ class CycleSolver:
         self.memory = SolveMemory(memory_budget_mb)
         self.problem.memory = self.memory
         self.floor_m = num.floor_thickness_m if num.floor else None
+        # who solves the second half of a warm run's first pass (hipwear.cycle_split); None: unsplit
+        self.halves: HalfSolver | None = None
+        self._halves_stale = True  # the halves' stored preconditioners predate a memory.clear()
+        # split passes so far: (the prediction's state defect, whether it was accepted)
+        self.split_outcomes: list[tuple[float, bool]] = []
 
     @property
     def grid(self) -> CupGrid:
         """The cup grid."""
         return self.problem.grid
+
+    @property
+    def split_step(self) -> int:
+        """The first step of a split warm pass's second half (:func:`~hipwear.cycle_split.split_position`)."""
+        m = split_position(np.linalg.norm(self.loads, axis=1), self.warm_start_step)
+        return (self.warm_start_step + m) % self.n_steps
+
+    def _checked_film(self, name: str, film: Any, initial: Any) -> FloatArray | None:
+        if film is None:
+            return None
+        if initial is None:
+            raise InvalidParameterError(f"{name} needs initial: the cycle whose state it predicts")
+        film = np.asarray(film, dtype=float)
+        if film.shape != self.grid.shape or not np.all(np.isfinite(film) & (film > 0)):
+            raise InvalidParameterError(
+                f"{name} must be a positive finite film of shape {self.grid.shape} (m)"
+            )
+        return film
 
     def steady_start(self) -> SteadyResult:
         """Return the steady (no-squeeze) solution at t = 0 (model.md 11 item 4), cold start."""
@@ -325,6 +359,7 @@ class CycleSolver:
         new_geometry: bool = False,
         start_film: FloatArray | None = None,
         keep_memory: bool = False,
+        split_film: FloatArray | None = None,
     ) -> CycleResult:
         """Compute cycles until periodic.
 
@@ -359,6 +394,11 @@ class CycleSolver:
             (:class:`hipwear.Simulation` does on resume).  False (default): nothing stored is
             reused.  The reference merits (the convergence scale of each step) are kept with them:
             those of the run that stored them serve (:class:`~hipwear.ehl.SolveMemory`).
+        split_film : ndarray (n, n), optional
+            The predicted film (m) of the step before :attr:`split_step`, from which the second
+            half of the first cycle's march is solved beside the first (:mod:`hipwear.cycle_split`;
+            only with :attr:`halves` set and ``initial`` given).  None there: the film of
+            ``initial``'s step ``split_step - 1``.
 
         Returns
         -------
@@ -376,6 +416,7 @@ class CycleSolver:
         # unless the caller keeps the preconditioners (and repeats their history on resume)
         if not keep_memory:
             self.memory.clear()
+            self._halves_stale = True
         if initial is not None and (len(initial) != n or initial[0].grid.n != self.grid.n):
             raise InvalidParameterError(
                 f"initial must hold {n} steps on the {self.grid.n}-node grid, got {len(initial)} steps"
@@ -384,14 +425,8 @@ class CycleSolver:
             raise InvalidParameterError("reference needs initial: the cycle it describes")
         if new_geometry and initial is None:
             raise InvalidParameterError("new_geometry needs initial: the other geometry's cycle")
-        if start_film is not None:
-            if initial is None:
-                raise InvalidParameterError("start_film needs initial: the cycle whose start it replaces")
-            start_film = np.asarray(start_film, dtype=float)
-            if start_film.shape != self.grid.shape or not np.all(np.isfinite(start_film) & (start_film > 0)):
-                raise InvalidParameterError(
-                    f"start_film must be a positive finite film of shape {self.grid.shape} (m)"
-                )
+        start_film = self._checked_film("start_film", start_film, initial)
+        split_film = self._checked_film("split_film", split_film, initial)
         guesses: list[SteadyResult] | None = list(initial) if initial is not None else None
         first: SteadyResult | None = None
         begin = 0
@@ -428,9 +463,12 @@ class CycleSolver:
                     return state_defect(last_pass[k], result) < self.periodic_tolerance
 
             try:
-                marched, k_end = self._advance(
-                    previous, guesses, cycle, first if cycle == 0 else None, begin, accept
-                )
+                if cycle == 0 and self.halves is not None and initial is not None and guesses is not None:
+                    marched, k_end = self._split_pass(previous, guesses, begin, split_film, keep_memory), None
+                else:
+                    marched, k_end = self._advance(
+                        previous, guesses, cycle, first if cycle == 0 else None, begin, accept
+                    )
             except ConvergenceError as exc:
                 partial = self._result(records, [], False, t_start) if records else None
                 raise ConvergenceError(str(exc), partial) from exc
@@ -572,18 +610,20 @@ class CycleSolver:
         first: SteadyResult | None,
         start: int,
         accept: Callable[[int, SteadyResult], bool] | None = None,
+        count: int | None = None,
     ) -> tuple[list[SteadyResult | None], int | None]:
         """March one cycle as :meth:`advance_cycle` does; stop early after a step that ``accept`` takes.
 
         Returns the steps in step order (None where the march stopped before them) and the step k
         after which ``accept(k, result)`` returned True (the last one solved), or None.
+        ``count``: march only the first ``count`` positions (the first half of a split pass).
         """
         n = self.n_steps
         start = _step_index("start", start, n)
         if first is not None and start != 0:
             raise InvalidParameterError("a given first step (the steady start) needs start = 0")
         steps: list[SteadyResult | None] = [None] * n
-        for position in range(n):
+        for position in range(n if count is None else count):
             k = (start + position) % n
             if k == 0 and first is not None:
                 result = first
@@ -607,6 +647,71 @@ class CycleSolver:
             if accepted:
                 return steps, k
         return steps, None
+
+    def _split_pass(
+        self,
+        previous: SteadyResult,
+        guesses: list[SteadyResult],
+        begin: int,
+        split_film: FloatArray | None,
+        keep_memory: bool,
+    ) -> list[SteadyResult | None]:
+        """March the first pass of a warm run in two halves (:mod:`hipwear.cycle_split`).
+
+        The second half (from :attr:`split_step`) goes to :attr:`halves` from the predicted
+        state before it, while this process marches the first; then the prediction is checked
+        against the first half's last film and, where it fails, the second half is solved again
+        from that film.  The callback sees the steps in march order, the second half's after
+        the first half's.
+        """
+        halves = self.halves
+        assert halves is not None
+        n = self.n_steps
+        m = split_position(np.linalg.norm(self.loads, axis=1), begin)
+        split = (begin + m) % n
+        second = tuple((split + i) % n for i in range(n - m))
+        predicted = guesses[split - 1]
+        if split_film is not None:
+            # no film below the boundary-film floor (the extrapolation can overshoot it)
+            film = split_film.copy() if self.floor_m is None else np.maximum(split_film, self.floor_m)
+            film.setflags(write=False)
+            predicted = replace(predicted, film=film)
+        tolerance = self.problem.params.numerics.tolerance
+        job = HalfJob(
+            steps=second,
+            previous=predicted,
+            guesses=tuple(guesses[k] for k in second),
+            before=None,
+            cycle=0,
+            tolerance=tolerance,
+            clear_memory=self._halves_stale,
+        )
+        halves.start(job)
+        self._halves_stale = False
+        with single_thread() if halves.concurrent else nullcontext():
+            steps, _ = self._advance(previous, guesses, 0, None, begin, count=m)
+            results = halves.finish()
+        arrived = steps[split - 1]
+        assert arrived is not None
+        accepted, defect = accepts_prediction(predicted, arrived, self.periodic_tolerance)
+        self.split_outcomes.append((defect, accepted))
+        log.info(
+            "split pass: the film predicted before step %d is off by %.3g (%s)",
+            split,
+            defect,
+            "accepted" if accepted else "second half solved again",
+        )
+        if not accepted:
+            attempt = tuple(results)
+            redo = HalfJob(second, arrived, attempt, predicted, 0, tolerance, False)
+            halves.start(redo)
+            results = halves.finish()
+        for k, result in zip(second, results, strict=True):
+            steps[k] = result
+            if self.callback is not None:
+                self.callback(k, 0, result)
+        trim_heap()
+        return steps
 
     def _step(self, k: int, cycle: int, previous: SteadyResult, guess: SteadyResult | None) -> SteadyResult:
         t_new = self.times[k] if k > 0 else self.profile.period

@@ -158,6 +158,14 @@ class RunSettings(ParamsBase):
         doc="Relative change of h_min(t) and of the per-cycle wear between consecutive cycles "
         "that counts as periodic (model.md 11 item 4: 1 %).",
     )
+    split_cycle: param.Selector[str] = param.Selector(
+        default="auto",
+        objects=["auto", "on", "off"],
+        doc="Solve the second half of each update's first pass from a predicted state beside the "
+        "first half (hipwear.cycle_split; in a second process from 65 nodes on a machine with 2+ "
+        "cores, the results the same either way); off: one sequential march; auto: on up to 129 "
+        "nodes, off above (the second process's memory: 257 nodes peak 2.45 GB against 1.89 GB).",
+    )
     preconditioner_lineage = param.Integer(
         8,
         bounds=(1, 1000),

@@ -576,10 +576,12 @@ def test_the_wear_gap_is_sampled_once_per_step_time_and_update() -> None:
     gen = sim.snapshots()
     next(gen)
     t = float(sim.solver.times[3])
-    first = sim._gap(t)
-    assert sim._gap(t) is first and not first.flags.writeable
+    gap = sim.solver.gap
+    assert gap is not None
+    first = gap(t)
+    assert gap(t) is first and not first.flags.writeable
     np.testing.assert_array_equal(first, sim.state.depth_on_cup(sim.profile.rotation(t)))
     next(gen)
-    after = sim._gap(t)
+    after = gap(t)
     np.testing.assert_array_equal(after, sim.state.depth_on_cup(sim.profile.rotation(t)))
     assert float(np.max(after - first)) > 0.0  # the second update deepened the scar

@@ -7,7 +7,9 @@ updates take one cycle each and keep the preconditioners of the one before:
 :mod:`hipwear.simulation`); the file must still be readable, and ``--resume`` (which repeats the
 updates since the lineage's start, the file's ``restart_update``) must end with the same results
 as an uninterrupted run to a relative 1e-9 (the restart state is stored in full precision; the
-remaining differences are unit-conversion rounding, ~1e-16).
+remaining differences are unit-conversion rounding, ~1e-16).  Once with the split passes'
+second halves in this process, once in a worker process (``HIPWEAR_PROCESSES``, forced at 33
+nodes, :mod:`hipwear.cycle_worker`): the killed run's worker must end by itself.
 """
 
 from __future__ import annotations
@@ -39,8 +41,33 @@ def _run(out: Path, *extra: str) -> subprocess.Popen[bytes]:
     )
 
 
+def _children(pid: int) -> list[int]:
+    """Return the processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 @pytest.mark.slow
-def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
+@pytest.mark.parametrize("processes", ["1", "2"])
+def test_sigkill_then_resume_equals_uninterrupted(
+    tmp_path: Path, processes: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", processes)
     full = tmp_path / "full.nc"
     killed = tmp_path / "killed.nc"
     proc = _run(killed)
@@ -50,9 +77,15 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path: Path) -> None:
             break
         assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
         time.sleep(0.01)
+    workers = _children(proc.pid)
+    assert len(workers) == (1 if processes == "2" else 0)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
+    deadline = time.monotonic() + 30
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers), "the killed run's worker process is still running"
     try:
         partial = open_results(killed)
     except ResultsFileError as exc:  # pragma: no cover - the failure this test exists for

@@ -1,0 +1,195 @@
+"""The gait cycle's pass in two halves, the second solved beside the first from a predicted state.
+
+A late wear update's cycle is one pass of ``n_steps`` backward-Euler steps, each a Newton solve
+warm-started from the same step of the previous update's periodic cycle (:mod:`hipwear.transient`).
+The march is sequential only through the film each step hands the next (the squeeze term's
+H^{n-1}; nothing else is carried).  So the pass is split where the load begins its stance
+peak (:func:`split_position`), and the steps after that are solved, beside the first half,
+from a *predicted* film of the step before them, the way the pass itself starts from a predicted
+film (:meth:`hipwear.Simulation.warm_start` extrapolates both over the last two updates).  When
+the first half arrives at that step, its film is compared with the prediction by the start-state
+rule of the cycle solver (:func:`~hipwear.cycle_records.state_defect` below the periodicity
+tolerance, as the pass's own end is compared with its start).  If it passes, the two halves
+are the pass; if not, the second half is solved again from the first half's film, warm-started
+from its own first attempt.  Either way the pass then meets the same periodicity tests as an
+unsplit one.
+
+Who solves the second half is a :class:`HalfSolver`: :class:`LocalHalves` solves it in this
+process after the first (with its own stored preconditioners, :class:`~hipwear.ehl.SolveMemory`),
+:class:`hipwear.cycle_worker.ProcessHalves` in a second process on the other core while this one
+solves the first.  Both give the same results bit for bit (the worker's steps are the same
+arithmetic on the same inputs, its memory sees the same sequence of solves), so the choice of
+where it runs never changes a result.
+
+Measured (Head 28, 65 nodes, late updates): a step is one Newton iteration, ~2 ms, about
+uniform over the cycle, so the middle position splits the work in two; the pass's own state
+defects are 4e-4 to 3e-3 against the 1 % tolerance.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from .cycle_records import state_defect
+from .ehl import SolveMemory, SteadyResult
+from .grid import CupGrid
+from .time_step import corrected_guess
+
+if TYPE_CHECKING:
+    from .transient import CycleSolver
+
+__all__ = ["HalfJob", "HalfSolver", "LocalHalves", "accepts_prediction", "regrid", "split_position"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class HalfJob:
+    """A run of consecutive time steps of one pass, solved from a given state (module docstring).
+
+    Attributes
+    ----------
+    steps : tuple of int
+        The step indices in march order (consecutive modulo ``n_steps``).
+    previous : SteadyResult
+        The state before the first of them: its film is the first step's H^{n-1}.
+    guesses : tuple of SteadyResult
+        One warm start per step, the same steps of an earlier solution.
+    before : SteadyResult or None
+        The state ``guesses[0]`` followed, if its guess is to be moved by ``previous - before``
+        (:func:`~hipwear.time_step.corrected_guess`); None: the first guess as it is.  Every
+        later guess is moved by the change of the step before it, as in the serial march.
+    cycle : int
+        The pass's cycle index (messages).
+    tolerance : float
+        The Newton tolerance of these steps (the pass's: a settling pass is solved looser).
+    clear_memory : bool
+        Forget the stored preconditioners first (a new run that keeps none).
+    """
+
+    steps: tuple[int, ...]
+    previous: SteadyResult
+    guesses: tuple[SteadyResult, ...]
+    before: SteadyResult | None
+    cycle: int
+    tolerance: float
+    clear_memory: bool
+
+    def solve(self, solver: CycleSolver) -> list[SteadyResult]:
+        """March the steps on ``solver`` (its problem's memory is the one these steps use)."""
+        num = solver.problem.params.numerics
+        saved = num.tolerance
+        num.tolerance = self.tolerance
+        try:
+            previous = self.previous
+            results: list[SteadyResult] = []
+            for i, k in enumerate(self.steps):
+                guess = self.guesses[i]
+                followed = self.before if i == 0 else self.guesses[i - 1]
+                if followed is not None:
+                    guess = corrected_guess(guess, followed, previous)
+                previous = solver._step(k, self.cycle, previous, guess)
+                results.append(previous)
+            return results
+        finally:
+            num.tolerance = saved
+
+
+class HalfSolver(Protocol):
+    """Solves a :class:`HalfJob` somewhere while the caller marches the other half.
+
+    ``concurrent``: whether the job runs beside the caller (then the caller's own work keeps to
+    one thread, :func:`hipwear._parallel.single_thread`).
+    """
+
+    concurrent: bool
+
+    def start(self, job: HalfJob) -> None:
+        """Begin ``job`` (a :class:`LocalHalves` only records it)."""
+
+    def finish(self) -> list[SteadyResult]:
+        """Return the results of the job begun last, in its march order (raises its ConvergenceError)."""
+        ...
+
+
+class LocalHalves:
+    """The second half solved in this process, after the first, with its own stored preconditioners.
+
+    ``memory_budget_mb``: the bound of that :class:`~hipwear.ehl.SolveMemory` (the solver's own
+    budget: a second process would keep as much for its steps).
+    """
+
+    def __init__(self, solver: CycleSolver, memory_budget_mb: float) -> None:
+        self.solver = solver
+        self.memory = SolveMemory(memory_budget_mb)
+        self.concurrent = False
+        self._job: HalfJob | None = None
+
+    def start(self, job: HalfJob) -> None:
+        """Record ``job``; :meth:`finish` solves it."""
+        self._job = job
+
+    def finish(self) -> list[SteadyResult]:
+        """Solve the recorded job with this object's memory in place of the solver's."""
+        job, self._job = self._job, None
+        if job is None:
+            raise RuntimeError("LocalHalves.finish() without a job started")
+        if job.clear_memory:
+            self.memory.clear()
+        problem = self.solver.problem
+        own = problem.memory
+        problem.memory = self.memory
+        try:
+            return job.solve(self.solver)
+        finally:
+            problem.memory = own
+
+
+# the second half begins at the first step (in march order) whose load exceeds this fraction of
+# the peak: up to there the film is predicted well (module docstring)
+SPLIT_LOAD_FRACTION = 2.0 / 3.0
+
+
+def split_position(load_magnitude: Any, start: int) -> int:
+    """Return the march position at which a pass begun at step ``start`` is split in two.
+
+    The position of the first step whose load exceeds ``SPLIT_LOAD_FRACTION`` (2/3) of the
+    peak, between 1 and ``n_steps - 1`` (the middle for a constant load).  It depends only on
+    the gait profile, so a resumed run splits where the uninterrupted one did.
+
+    Measured (Head 28, 65 nodes, ProSim, serial run to 8 MC): the film of step k predicted by
+    the extrapolation of :meth:`hipwear.Simulation.warm_start` against the film then solved, at
+    updates 29-80: within the 1 % tolerance at every update for the swing steps 62-99 and the
+    stance steps 0-6 (median defect 0.1-0.3 %), at 81 % and 58 % of them for steps 8 and 9
+    and hardly ever for steps 10-55 (median 2-10 %: around the load peaks the outlet side lobes
+    move and touch the floor); updates 4-28: at 40-64 % of them for steps 0-6.  ProSim's load
+    passes 2/3 of its 3 kN peak at step 7: the second half is steps 7-61 (55 steps).
+    """
+    load = np.asarray(load_magnitude, dtype=float)
+    n = load.size
+    order = (start + np.arange(n)) % n
+    above = np.flatnonzero(load[order] > SPLIT_LOAD_FRACTION * float(load.max()))
+    position = int(above[0]) if above.size and load.max() > load.min() else n // 2
+    return min(max(position, 1), n - 1)
+
+
+def accepts_prediction(
+    predicted: SteadyResult, arrived: SteadyResult, tolerance: float
+) -> tuple[bool, float]:
+    """Return whether the first half's last state ``arrived`` confirms ``predicted``, and the defect."""
+    defect = state_defect(predicted, arrived)
+    return defect < tolerance, defect
+
+
+def regrid(results: list[SteadyResult], grid: CupGrid) -> list[SteadyResult]:
+    """Return results that came from another process on this process's grid object, read-only."""
+    out = []
+    for r in results:
+        for arr in (r.pressure, r.film, r.deformation):
+            arr.setflags(write=False)
+        out.append(replace(r, grid=grid))
+    return out

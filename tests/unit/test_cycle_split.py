@@ -1,0 +1,236 @@
+"""The split pass of the gait cycle (hipwear.cycle_split, hipwear.cycle_worker).
+
+A 33-node, 10-step problem: its periodic cycle, re-run warm with the pass split in two, against
+the same re-run in one march; the worker process against the in-process halves, bit for bit; the
+worker's failure modes (killed, closed, a caller's script without a ``__main__`` guard).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hipwear import get_preset
+from hipwear.cycle_records import CycleResult, state_defect
+from hipwear.cycle_split import LocalHalves, split_position
+from hipwear.cycle_worker import ProcessHalves
+from hipwear.errors import InvalidParameterError, SimulationError
+from hipwear.gait import load_profile
+from hipwear.simulation import Simulation
+from hipwear.transient import CycleSolver
+from hipwear.wear_params import RunSettings, WearLaw
+
+GRID = 33
+STEPS = 10
+
+
+def _params():
+    params = get_preset("head28")
+    params.numerics.grid = GRID
+    return params
+
+
+@pytest.fixture(scope="module")
+def periodic() -> tuple[CycleSolver, CycleResult]:
+    """A cycle solver and its periodic cycle (cold start), unworn."""
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS)
+    return solver, solver.run()
+
+
+def test_the_split_position_is_where_the_load_passes_two_thirds_of_its_peak() -> None:
+    samples = load_profile("prosim").sample(100, "exact")
+    load = np.linalg.norm(samples["F"], axis=1)
+    # march from step 62 (the swing): the first step above 2 kN is step 7, 45 positions on
+    assert split_position(load, 62) == 45
+    assert load[6] <= 2000.0 < load[7]
+    assert split_position(np.full(10, 300.0), 3) == 5  # constant load: the middle
+    assert split_position(np.r_[np.zeros(9), 1.0], 9) == 1  # never the very first position
+
+
+def _rerun(solver: CycleSolver, base: CycleResult, halves, split_film=None) -> CycleResult:
+    solver.halves = halves
+    try:
+        return solver.run(initial=base.steps, reference=base.last, split_film=split_film)
+    finally:
+        solver.halves = None
+
+
+def test_a_confirmed_prediction_gives_the_one_march_cycle_within_the_tolerance(
+    periodic: tuple[CycleSolver, CycleResult],
+) -> None:
+    """Re-run from its own periodic cycle, the pass's second half starts from that cycle's film
+    (the prediction without a split film): the first half confirms it (measured: off by 0.68 %),
+    and the two halves differ from the single march by no more than that seam, decaying along
+    the march (0.33, 0.18, ... %; 0 in the first half)."""
+    solver, base = periodic
+    serial = _rerun(solver, base, None)
+    halves = LocalHalves(solver, 0.0)
+    before = len(solver.split_outcomes)
+    split = _rerun(solver, base, halves)
+    (defect, accepted), *_ = solver.split_outcomes[before:]
+    assert accepted and defect < solver.periodic_tolerance
+    assert len(split.steps) == len(serial.steps) == STEPS
+    gaps = [state_defect(a, b) for a, b in zip(serial.steps, split.steps, strict=True)]
+    assert max(gaps) <= defect + 1e-4
+    first = (solver.split_step - solver.warm_start_step) % STEPS  # the first half's steps
+    second = [(solver.split_step + i) % STEPS for i in range(STEPS - first)]
+    assert all(gaps[k] < 1e-12 for k in range(STEPS) if k not in second)  # the first half: one march
+
+
+def test_a_wrong_prediction_is_solved_again_from_the_first_halfs_film(
+    periodic: tuple[CycleSolver, CycleResult],
+) -> None:
+    """A predicted film 30 % too thick fails the check; the second half is solved again from the
+    film the first half arrived at, and the pass is the single march's to the Newton tolerance
+    (measured: within 3e-5; its warm starts are the first attempt's steps)."""
+    solver, base = periodic
+    serial = _rerun(solver, base, None)
+    split_step = solver.split_step
+    wrong = 1.3 * np.asarray(base.steps[split_step - 1].film)
+    before = len(solver.split_outcomes)
+    split = _rerun(solver, base, LocalHalves(solver, 0.0), split_film=wrong)
+    (defect, accepted), *_ = solver.split_outcomes[before:]
+    assert not accepted and defect > 0.2
+    worst = max(state_defect(a, b) for a, b in zip(serial.steps, split.steps, strict=True))
+    assert worst < 1e-3
+    with pytest.raises(InvalidParameterError, match="split_film"):
+        solver.run(initial=base.steps, split_film=-wrong)
+
+
+def _simulation(updates: int, **settings) -> Simulation:
+    return Simulation(
+        _params(),
+        WearLaw(update_interval=100_000),
+        RunSettings(cycles=updates * 100_000, steps=STEPS, **settings),
+    )
+
+
+def _run(updates: int, processes: str, monkeypatch: pytest.MonkeyPatch) -> Simulation:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", processes)
+    sim = _simulation(updates)
+    try:
+        sim.run()
+    finally:
+        sim.close()
+    return sim
+
+
+def test_the_worker_process_gives_the_in_process_results_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+    local = _run(4, "1", monkeypatch)
+    worker = _run(4, "2", monkeypatch)
+    assert isinstance(local.solver.halves, LocalHalves) and isinstance(worker.solver.halves, ProcessHalves)
+    assert len(local.solver.split_outcomes) == 3  # every update after the first
+    assert local.solver.split_outcomes == worker.solver.split_outcomes
+    np.testing.assert_array_equal(worker.state.cup_depth, local.state.cup_depth)
+    np.testing.assert_array_equal(worker.state.head_depth, local.state.head_depth)
+    assert local.restart is not None and worker.restart is not None
+    for a, b in zip(local.restart.steps, worker.restart.steps, strict=True):
+        np.testing.assert_array_equal(b.pressure, a.pressure)
+        np.testing.assert_array_equal(b.film, a.film)
+        assert b.grid is worker.grid and not b.film.flags.writeable
+
+
+def test_the_split_changes_the_wear_only_within_the_tolerance(monkeypatch: pytest.MonkeyPatch) -> None:
+    split = _run(4, "1", monkeypatch)
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "1")
+    serial = _simulation(4, split_cycle="off")
+    assert serial.solver.halves is None
+    serial.run()
+    v_split, v_serial = split.state.volumes()[0], serial.state.volumes()[0]
+    assert v_split == pytest.approx(v_serial, rel=2e-3)
+
+
+def _worker_pid(sim: Simulation) -> int:
+    halves = sim.solver.halves
+    assert isinstance(halves, ProcessHalves) and halves._process is not None
+    return halves._process.pid
+
+
+def test_a_killed_worker_is_a_named_error_and_the_updates_so_far_are_kept(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
+    sim = _simulation(4)
+    gen = sim.snapshots()
+    next(gen), next(gen)  # the second update started the worker
+    os.kill(_worker_pid(sim), signal.SIGKILL)
+    with pytest.raises(SimulationError, match="worker process ended unexpectedly") as err:
+        next(gen)
+    assert len(sim.history) == 2 and err.value.result == sim.history
+    snap = sim.step()  # a new worker takes over
+    assert snap.index == 3
+    sim.close()
+
+
+def test_close_ends_the_worker_and_a_bad_process_count_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
+    sim = _simulation(2)
+    sim.run()
+    halves = sim.solver.halves
+    assert isinstance(halves, ProcessHalves)
+    process = halves._process
+    assert process is not None and process.poll() is None
+    sim.close()
+    assert process.poll() is not None
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "3")
+    with pytest.raises(InvalidParameterError, match="HIPWEAR_PROCESSES must be 1 or 2"):
+        _simulation(2)
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
+    assert _simulation(2, split_cycle="off").solver.halves is None
+
+
+def test_a_script_without_a_main_guard_runs_the_worker_once() -> None:
+    """The worker is a fresh interpreter, not multiprocessing's spawn (which would import the
+    caller's script again): a plain script works, and its worker ends with it."""
+    script = (
+        "from hipwear import Simulation, get_preset\n"
+        "from hipwear.wear_params import RunSettings, WearLaw\n"
+        "p = get_preset('head28'); p.numerics.grid = 33\n"
+        "sim = Simulation(p, WearLaw(update_interval=100_000), RunSettings(cycles=300_000, steps=10))\n"
+        "sim.run()\n"
+        "print('done', len(sim.history), sim.solver.halves._process.pid)\n"
+    )
+    env = os.environ | {"HIPWEAR_PROCESSES": "2"}
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.split()
+    assert lines[:2] == ["done", "3"] and out.stdout.count("done") == 1
+    pid = int(lines[2])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and os.path.exists(f"/proc/{pid}") and _state(pid) != "Z":
+        time.sleep(0.1)
+    assert not os.path.exists(f"/proc/{pid}") or _state(pid) == "Z"
+
+
+def _state(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return "gone"
+
+
+def test_a_prediction_is_kept_in_the_results_file(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hipwear.results import load_simulation, write_results
+
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "1")
+    sim = _simulation(3)
+    sim.run()
+    path = tmp_path / "r.nc"
+    write_results(sim, path)
+    loaded = load_simulation(path, cycles=400_000)
+    assert sim.restart is not None and sim.restart.prior is not None
+    prior = loaded.restart.prior  # type: ignore[union-attr]
+    assert prior is not None and prior.split_film is not None
+    np.testing.assert_array_equal(prior.split_film, sim.restart.prior.split_film)
+    film = sim.split_film()
+    assert film is not None
+    np.testing.assert_array_equal(loaded.split_film(), film)
+    assert replace(sim.restart.prior, split_film=None).split_film is None
