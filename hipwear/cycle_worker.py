@@ -214,8 +214,18 @@ class ProcessHalves:
         env = os.environ | {"HIPWEAR_THREADS": "1"}
         entry = "from hipwear.cycle_worker import main; main()"
         command = [sys.executable, "-c", entry, str(theirs.fileno())]
-        process = subprocess.Popen(command, pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
-        theirs.close()
+        try:
+            process = subprocess.Popen(
+                command, pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL
+            )
+        except OSError as exc:
+            ours.close()
+            raise ConvergenceError(
+                f"could not start the half-cycle worker process ({exc}); HIPWEAR_PROCESSES=1 solves "
+                "both halves in this process (the same results)"
+            ) from exc
+        finally:
+            theirs.close()
         conn = Connection(ours.detach())
         self._conn, self._process = conn, process
         weakref.finalize(self, _stop, conn, process)

@@ -46,6 +46,14 @@ the state the lineage started from (:meth:`Simulation.resume_state`) rather than
 and a resumed run repeats the updates since (:func:`hipwear.results.load_simulation`): it then
 equals an uninterrupted run (issue 4, acceptance 5).
 
+Split passes (``RunSettings.split_cycle``, :mod:`hipwear.cycle_split`): from the second update on,
+the first pass of an update is marched in two halves at once, the second (ProSim: steps 7-61)
+from the film before it predicted by the same extrapolation as the pass's start
+(:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
+by more than the periodicity tolerance, the second half is solved again from it.  Up to 129
+nodes the second half runs in a worker process on the other core (:mod:`hipwear.cycle_worker`;
+:meth:`Simulation.close` ends it); the results do not depend on where it runs.
+
 With the explicit scheme the wear of the update from N to N + DN is thus the wear of the
 periodic cycle at the geometry of N; ``Snapshot.cycle_wear`` is that cycle's wear either way.
 A failure (a step that does not converge, a cycle that does not become periodic, a non-finite

@@ -51,6 +51,9 @@ so the step-wise test needs a third cycle, while the second cycle ends within 0.
 where it started (Head 28, 65 nodes: the third cycle then changed the wear per cycle by
 0.03-0.08 %).
 
+Split pass: with :attr:`CycleSolver.halves` set, the first pass of a warm run is marched in two
+halves at once, the second from a predicted film (:mod:`hipwear.cycle_split`).
+
 Rolling window: a cycle that is not periodic is not followed by a whole new cycle.  The march
 goes on step by step, and after each step the last ``n_steps`` steps (this pass's so far, the
 last pass's after them: one consecutive march over a period) are tested by the same state

@@ -234,3 +234,13 @@ def test_a_prediction_is_kept_in_the_results_file(tmp_path, monkeypatch: pytest.
     assert film is not None
     np.testing.assert_array_equal(loaded.split_film(), film)
     assert replace(sim.restart.prior, split_film=None).split_film is None
+
+
+def test_a_worker_that_cannot_start_is_a_named_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
+    sim = _simulation(3)
+    sim.step()  # the first update has no split pass: no worker yet
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    with pytest.raises(SimulationError, match="could not start the half-cycle worker process"):
+        sim.step()
+    assert len(sim.history) == 1
