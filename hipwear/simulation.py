@@ -489,10 +489,12 @@ class Simulation:
         if restart is None:
             return None, None
         prior = restart.prior
-        now = np.asarray(restart.steps[self.solver.warm_start_step - 1].film)
-        if prior is None or len(self.history) < 2 or not np.all(now > 0.0):
+        film = self._extrapolated_film(
+            self.solver.warm_start_step - 1, None if prior is None else prior.start_film
+        )
+        if prior is None or film is None:
             return restart.steps, None
-        r = self.history[-1].interval / self.history[-2].interval
+        r = self._interval_ratio()
         steps = []
         for k, step in enumerate(restart.steps):
             p_now = np.asarray(step.pressure)
@@ -500,8 +502,25 @@ class Simulation:
             e_now = np.asarray(step.eccentricity_m)
             ecc = e_now + r * (e_now - prior.eccentricity_m[k])
             steps.append(replace(step, pressure=admissible_pressure(pressure), eccentricity_m=ecc))
-        film = np.clip(now + r * (now - prior.start_film), 0.5 * now, 2.0 * now)
         return tuple(steps), film
+
+    def _interval_ratio(self) -> float:
+        """r: the last update interval over the one before (the extrapolation's step)."""
+        return self.history[-1].interval / self.history[-2].interval
+
+    def _extrapolated_film(self, k: int, before: FloatArray | None) -> FloatArray | None:
+        """Return the restart cycle's film of step ``k`` extrapolated from ``before`` (the prior's).
+
+        ``F_u + r (F_u - F_{u-1})`` clipped to [F_u / 2, 2 F_u]; None before the third update,
+        without ``before`` or where a film is not positive.
+        """
+        restart = self.restart
+        if restart is None or before is None or len(self.history) < 2:
+            return None
+        now = np.asarray(restart.steps[k].film)
+        if not np.all(now > 0.0):
+            return None
+        return np.clip(now + self._interval_ratio() * (now - before), 0.5 * now, 2.0 * now)
 
     def split_film(self) -> FloatArray | None:
         """Return the predicted film (m) before the second half of the next update's split pass.
@@ -511,15 +530,10 @@ class Simulation:
         cannot be (before the third update, or a file without the earlier cycle's split film):
         the split pass then starts its second half from the restart cycle's own film there.
         """
-        restart = self.restart
-        prior = None if restart is None else restart.prior
-        if restart is None or prior is None or prior.split_film is None or len(self.history) < 2:
-            return None
-        now = np.asarray(restart.steps[self.solver.split_step - 1].film)
-        if not np.all(now > 0.0):
-            return None
-        r = self.history[-1].interval / self.history[-2].interval
-        return np.clip(now + r * (now - prior.split_film), 0.5 * now, 2.0 * now)
+        prior = None if self.restart is None else self.restart.prior
+        return self._extrapolated_film(
+            self.solver.split_step - 1, None if prior is None else prior.split_film
+        )
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
