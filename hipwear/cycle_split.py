@@ -28,23 +28,18 @@ defects are 4e-4 to 3e-3 against the 1 % tolerance.
 
 from __future__ import annotations
 
-import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from .cycle_records import state_defect
 from .ehl import SolveMemory, SteadyResult
-from .grid import CupGrid
 from .time_step import corrected_guess
 
 if TYPE_CHECKING:
     from .transient import CycleSolver
 
-__all__ = ["HalfJob", "HalfSolver", "LocalHalves", "accepts_prediction", "regrid", "split_position"]
-
-log = logging.getLogger(__name__)
+__all__ = ["HalfJob", "HalfSolver", "LocalHalves", "split_position"]
 
 
 @dataclass(frozen=True)
@@ -175,21 +170,3 @@ def split_position(load_magnitude: Any, start: int) -> int:
     above = np.flatnonzero(load[order] > SPLIT_LOAD_FRACTION * float(load.max()))
     position = int(above[0]) if above.size and load.max() > load.min() else n // 2
     return min(max(position, 1), n - 1)
-
-
-def accepts_prediction(
-    predicted: SteadyResult, arrived: SteadyResult, tolerance: float
-) -> tuple[bool, float]:
-    """Return whether the first half's last state ``arrived`` confirms ``predicted``, and the defect."""
-    defect = state_defect(predicted, arrived)
-    return defect < tolerance, defect
-
-
-def regrid(results: list[SteadyResult], grid: CupGrid) -> list[SteadyResult]:
-    """Return results that came from another process on this process's grid object, read-only."""
-    out = []
-    for r in results:
-        for arr in (r.pressure, r.film, r.deformation):
-            arr.setflags(write=False)
-        out.append(replace(r, grid=grid))
-    return out

@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from .cycle_split import HalfJob, HalfSolver, LocalHalves, regrid
+from .cycle_split import HalfJob, HalfSolver, LocalHalves
 from .ehl import SteadyResult
 from .errors import ConvergenceError, InvalidParameterError
 from .gait import GaitProfile
-from .grid import FloatArray
+from .grid import CupGrid, FloatArray
 from .params import HipParams
 from .transient import CycleSolver
 from .wear import HeadGrid, WearState
@@ -162,6 +162,16 @@ def _serve(conn: Connection, spec: WorkerSpec) -> None:
             return
 
 
+def _regrid(results: list[SteadyResult], grid: CupGrid) -> list[SteadyResult]:
+    """Return results that came from another process on this process's grid object, read-only."""
+    out = []
+    for r in results:
+        for arr in (r.pressure, r.film, r.deformation):
+            arr.setflags(write=False)
+        out.append(replace(r, grid=grid))
+    return out
+
+
 def _stop(conn: Connection, process: subprocess.Popen[bytes]) -> None:
     try:
         conn.send(None)
@@ -254,7 +264,7 @@ class ProcessHalves:
             raise RuntimeError("ProcessHalves.finish() without a job started")
         status, payload = self._receive(self._pending)
         if status == "ok":
-            return regrid(payload, self.solver.grid)
+            return _regrid(payload, self.solver.grid)
         if status == "error":
             raise ConvergenceError(payload)
         raise ConvergenceError(f"the half-cycle worker failed: {payload}")

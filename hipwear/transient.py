@@ -83,7 +83,7 @@ import numpy as np
 from ._memory import limit_heap_growth, trim_heap
 from ._parallel import single_thread
 from .cycle_records import CycleRecord, CycleResult, periodicity_change, state_defect
-from .cycle_split import HalfJob, HalfSolver, accepts_prediction, split_position
+from .cycle_split import HalfJob, HalfSolver, split_position
 from .ehl import (
     MEMORY_BUDGET_MB,
     MEMORY_GRID_LIMIT,
@@ -467,7 +467,7 @@ class CycleSolver:
 
             try:
                 if cycle == 0 and self.halves is not None and initial is not None and guesses is not None:
-                    marched, k_end = self._split_pass(previous, guesses, begin, split_film, keep_memory), None
+                    marched, k_end = self._split_pass(previous, guesses, begin, split_film), None
                 else:
                     marched, k_end = self._advance(
                         previous, guesses, cycle, first if cycle == 0 else None, begin, accept
@@ -657,7 +657,6 @@ class CycleSolver:
         guesses: list[SteadyResult],
         begin: int,
         split_film: FloatArray | None,
-        keep_memory: bool,
     ) -> list[SteadyResult | None]:
         """March the first pass of a warm run in two halves (:mod:`hipwear.cycle_split`).
 
@@ -670,8 +669,8 @@ class CycleSolver:
         halves = self.halves
         assert halves is not None
         n = self.n_steps
-        m = split_position(np.linalg.norm(self.loads, axis=1), begin)
-        split = (begin + m) % n
+        split = self.split_step  # a warm pass begins at warm_start_step: begin
+        m = (split - begin) % n
         second = tuple((split + i) % n for i in range(n - m))
         predicted = guesses[split - 1]
         if split_film is not None:
@@ -696,7 +695,8 @@ class CycleSolver:
             results = halves.finish()
         arrived = steps[split - 1]
         assert arrived is not None
-        accepted, defect = accepts_prediction(predicted, arrived, self.periodic_tolerance)
+        defect = state_defect(predicted, arrived)  # the start-state rule of the pass itself
+        accepted = defect < self.periodic_tolerance
         self.split_outcomes.append((defect, accepted))
         log.info(
             "split pass: the film predicted before step %d is off by %.3g (%s)",
