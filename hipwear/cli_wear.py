@@ -207,10 +207,10 @@ def _run_wear(args: argparse.Namespace) -> int:
     from .errors import SimulationError
 
     try:
-        with ResultsWriter(args.out) as writer:  # each write on a helper thread, waited for at the end
+        # each write on a helper thread, waited for at the end; a resumed run appends to its file
+        with ResultsWriter(args.out, written=len(sim.file_history)) as writer:
             for snap in sim.snapshots():
-                if len(sim.history) >= len(sim.file_history):  # the file holds the repeated ones already
-                    writer.submit(sim)
+                writer.submit(sim)  # nothing while the file holds the update already (a repeated one)
                 progress.show(snap.cycles, snap.wear_rate_mm3_per_MC, snap.volume_cup_m3 * 1e9)
     except KeyboardInterrupt:
         progress.close()

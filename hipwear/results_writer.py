@@ -7,8 +7,13 @@ where the simulation changes arrays in place) and writes them on a helper thread
 (:func:`hipwear.results.commit_results`: a copy of the file with the new rows appended, fsync,
 rename), while the march goes on; the next write, or :meth:`ResultsWriter.close`, first waits
 for the one in flight.  The file is the same as a direct :func:`~hipwear.results.write_results`
-of the whole history.  The writer's first write in a process is a full one (a resumed run
-rewrites the updates it repeated); each later one appends to the file it wrote last.
+of the whole history.  The writer's first write in a process is a full one, or, for a resumed
+run (``written``: the updates the file holds), an append after the updates the file holds (the
+updates the resumed run repeats are not written again: it repeats them exactly); each later one
+appends to the file it wrote last.  At 257 nodes, 15 MC, a full write stacks the whole history
+(150 updates' maps, about 0.6 GB): resuming such a file for two updates peaked at 2.45 GB
+resident with a full first write and at 1.83 GB with the append (65.7 against 73.8 s wall;
+session 33).
 
 Where the time goes (65 nodes, 150 updates, session 31): taking the results about 1 ms; on the
 helper thread the copy about 9 ms of CPU, the appending about 10 ms, and the fsync and rename
@@ -47,17 +52,25 @@ class ResultsWriter:
         The results file (checked by :func:`hipwear.results.check_writable` beforehand).
     background : bool, optional
         Write on a helper thread (default True); False: :meth:`submit` writes before it returns.
+    written : int, optional
+        Updates the file holds already, of the run the simulation continues (``hipwear run
+        --resume``: :attr:`hipwear.Simulation.file_history`).  Until the simulation has more,
+        :meth:`submit` writes nothing; the first write then appends after them (or rewrites the
+        file in full where it is not that run's file, :func:`hipwear.results.commit_results`).
+        0 (default): the first write is a full one.
 
     Use as a context manager, or call :meth:`close` at the end: it waits for the last write.
     """
 
-    def __init__(self, path: str | Path, background: bool = True) -> None:
+    def __init__(self, path: str | Path, background: bool = True, written: int = 0) -> None:
+        if int(written) != written or written < 0:
+            raise ValueError(f"written must be a whole number of updates >= 0, got {written!r}")
         self.path = Path(path)
         self.background = bool(background)
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
-        self._written = 0  # updates in the file as this writer wrote it (the next write appends)
-        self._pending = 0  # updates the write in flight puts there
+        self._written = int(written)  # updates in the file as this writer knows it (the next write appends)
+        self._pending = self._written  # updates the write in flight puts there
 
     def submit(self, sim: Simulation) -> None:
         """Write ``sim``'s results (every finished update) to the file.
@@ -71,7 +84,9 @@ class ResultsWriter:
             This write (direct) or the previous one (background) failed.
         """
         self.wait()
-        update = ResultsUpdate.of(sim, self._written if self._written < len(sim.history) else 0)
+        if len(sim.history) <= self._written:
+            return  # a resumed run's repeated updates: the file holds them already
+        update = ResultsUpdate.of(sim, self._written)
         self._pending = len(sim.history)
         if not self.background:
             commit_results(update, self.path)

@@ -108,6 +108,17 @@ def _cg(
     return np.asarray(x, dtype=float), count[0]
 
 
+def _contact_pressure(pressure: FloatArray) -> FloatArray:
+    """Return a step's pressure with the rounding-level values (below ``CONTACT_PRESSURE`` p_max) set to 0.
+
+    The pressures Newton leaves at rounding level (about 1e-11 of p_max at a few fluid nodes of
+    a cavitation front) are no contact: with them a node's g and its correction would depend on
+    rounding (module docstring).
+    """
+    p = np.asarray(pressure, dtype=float)
+    return np.where(p > CONTACT_PRESSURE * p.max(), p, 0.0)
+
+
 def implicit_cycle_wear(
     pressures: Sequence[FloatArray],
     mobilities: Sequence[FloatArray],
@@ -150,15 +161,18 @@ def implicit_cycle_wear(
     if len(pressures) != len(mobilities) or not pressures:
         raise InvalidParameterError("implicit wear update: one pressure and one mobility map per step needed")
     q = np.asarray(rotations, dtype=float)
-    p_steps = np.asarray(pressures, dtype=float)
-    # the pressures Newton leaves at rounding level (about 1e-11 of p_max at a few fluid nodes of
-    # a cavitation front) are no contact: with them a node's g and its correction would depend on
-    # rounding (module docstring)
-    peak = p_steps.max(axis=(1, 2), keepdims=True)
-    p_steps = np.where(p_steps > CONTACT_PRESSURE * peak, p_steps, 0.0)
-    m_steps = np.asarray(mobilities, dtype=float)
-    explicit: FloatArray = np.sum(m_steps * p_steps, axis=0) * dt
-    g: FloatArray = np.sum(np.where(p_steps > 0.0, m_steps, 0.0), axis=0) * dt
+    # one step at a time, nothing stacked: at 257 nodes a (steps, n, n) array is 53 MB, and the
+    # stacked pressures, mobilities and their products were the run's peak memory (session 33);
+    # the sums are the same additions in the same order as np.sum(..., axis=0)
+    explicit: FloatArray = np.zeros(cup_grid.shape)
+    g: FloatArray = np.zeros(cup_grid.shape)
+    for p, m in zip(pressures, mobilities, strict=True):
+        p_k = _contact_pressure(p)
+        m_k = np.asarray(m, dtype=float)
+        explicit += m_k * p_k
+        g += np.where(p_k > 0.0, m_k, 0.0)
+    explicit *= dt
+    g *= dt
     contact = g > 0.0
     area = cup_grid.node_area[contact]
     dn = float(interval)
@@ -186,8 +200,9 @@ def implicit_cycle_wear(
     dp[contact] = sum(e[c] * shifts[c] for c in range(3)) - y_w
 
     acc = CycleWearAccumulator(cup_grid, head_grid, plans)
-    for k, (p, m) in enumerate(zip(p_steps, m_steps, strict=True)):
-        corrected = np.where(p > 0.0, m * np.maximum(p + dp, 0.0), 0.0)
+    for k, (p, m) in enumerate(zip(pressures, mobilities, strict=True)):
+        p_k = _contact_pressure(p)
+        corrected = np.where(p_k > 0.0, np.asarray(m, dtype=float) * np.maximum(p_k + dp, 0.0), 0.0)
         acc.add_step(corrected, q[k], dt)
     cup, head = acc.maps()
     v_explicit = float(np.sum(explicit * cup_grid.node_area))

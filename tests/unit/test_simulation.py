@@ -411,6 +411,45 @@ def test_appended_results_equal_a_full_write_at_every_update(
     assert appended == [True] * 2 * (UPDATES - 1)
 
 
+def test_a_resumed_writer_appends_after_the_updates_its_file_holds(
+    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """ResultsWriter(written=k) (hipwear run --resume): no write until the simulation has more than
+    the k updates the file holds, then an append after them (no full rewrite of the history)."""
+    import hipwear.results as results
+
+    appended: list[bool] = []
+    results_append = results._append
+
+    def spy(*args: object) -> bool:
+        appended.append(results_append(*args))  # type: ignore[arg-type]
+        return appended[-1]
+
+    monkeypatch.setattr(results, "_append", spy)
+    sim, path = finished
+    history = sim.history
+    out = tmp_path / "resumed.nc"
+    try:
+        sim.history = history[:2]
+        write_results(sim, out)
+        before = out.read_bytes()
+        writer = ResultsWriter(out, background=False, written=2)
+        sim.history = history[:1]  # the repeated updates of a resume: the file holds them
+        writer.submit(sim)
+        sim.history = history[:2]
+        writer.submit(sim)
+        assert out.read_bytes() == before and appended == []
+        sim.history = history
+        writer.submit(sim)
+        writer.close()
+    finally:
+        sim.history = history
+    assert appended == [True]
+    _same_file(path, out)
+    with pytest.raises(ValueError, match="written must be a whole number"):
+        ResultsWriter(out, written=-1)
+
+
 def test_a_file_changed_behind_the_writer_is_rewritten_in_full(
     tmp_path: Path, finished: tuple[Simulation, Path]
 ) -> None:
