@@ -25,6 +25,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -216,8 +217,23 @@ class ProcessHalves:
         self._process: subprocess.Popen[bytes] | None = None
         self._seq = 0
         self._pending: int | None = None  # the job begun and not yet finished
+        self._sending: threading.Thread | None = None  # the spec on its way (prepare)
+        self._send_error: BaseException | None = None
 
-    def _start_worker(self) -> Connection:
+    def prepare(self) -> None:
+        """Start the worker ahead of its first job, without waiting for it (no-op once started).
+
+        The new interpreter imports hipwear and builds its solver while the caller goes on (its
+        start blocked the first split pass for 0.65-0.73 s at 65 nodes, session 33); the first
+        :meth:`start` waits for the spec to be received.
+        """
+        if self._conn is None:
+            try:
+                self._start_worker(wait=False)
+            except ConvergenceError as exc:  # the first job tries again and reports it
+                log.info("%s", exc)
+
+    def _start_worker(self, wait: bool = True) -> Connection:
         # a fresh interpreter (not multiprocessing's spawn, which re-imports the caller's main
         # script: a script without a __main__ guard would run again in the worker)
         ours, theirs = socket.socketpair()
@@ -239,18 +255,40 @@ class ProcessHalves:
         conn = Connection(ours.detach())
         self._conn, self._process = conn, process
         weakref.finalize(self, _stop, conn, process)
+        log.info("started the half-cycle worker (pid %s)", process.pid)
+        # the spec (with the elastic kernel) fills the socket's buffer: its send returns once the
+        # new interpreter has imported hipwear and reads it (about 0.7 s)
+        if wait:
+            self._send_spec(conn)
+            self._spec_sent()
+        else:
+            self._sending = threading.Thread(
+                target=self._send_spec, args=(conn,), name="hipwear-worker-start", daemon=True
+            )
+            self._sending.start()
+        return conn
+
+    def _send_spec(self, conn: Connection) -> None:
         try:
             conn.send(self._spec)
-        except (BrokenPipeError, OSError) as exc:
-            raise self._died() from exc
-        log.info("started the half-cycle worker (pid %s)", process.pid)
-        return conn
+        except BaseException as exc:  # raised by the next start()
+            self._send_error = exc
+
+    def _spec_sent(self) -> None:
+        """Wait for the spec sent by :meth:`prepare`; raise if the worker did not take it."""
+        if self._sending is not None:
+            self._sending.join()
+            self._sending = None
+        error, self._send_error = self._send_error, None
+        if error is not None:
+            raise self._died() from error
 
     def start(self, job: HalfJob) -> None:
         """Send ``job`` to the worker (started on the first job)."""
         if self._pending is not None:  # a job abandoned by an error here: its reply is dropped
             self._receive(self._pending)
         conn = self._conn if self._conn is not None else self._start_worker()
+        self._spec_sent()
         self._seq += 1
         try:
             conn.send((self._seq, job, self.depths()))
@@ -295,6 +333,10 @@ class ProcessHalves:
 
     def close(self) -> None:
         """End the worker (a later job starts a new one, with nothing stored)."""
+        if self._sending is not None:
+            self._sending.join()
+            self._sending = None
+        self._send_error = None
         if self._conn is not None and self._process is not None:
             _stop(self._conn, self._process)
         self._conn = self._process = None

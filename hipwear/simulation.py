@@ -583,6 +583,15 @@ class Simulation:
                 f"the simulation is finished: {self.cycles:g} of {self.settings.cycles:g} cycles done"
             )
         t0 = time.perf_counter()
+        prepare = getattr(self.solver.halves, "prepare", None)
+        if (
+            prepare is not None
+            and self.restart is None
+            and (self.settings.cycles - self.cycles > self.wear.update_interval)
+        ):
+            # the first update is one march; the split passes of the next begin in a worker
+            # process, started now so that its interpreter and kernels load meanwhile
+            prepare()
         keep = self._continues_lineage()
         result, wear, solved = self.run_cycle(keep_preconditioners=keep)
         record = result.last

@@ -239,8 +239,28 @@ def test_a_prediction_is_kept_in_the_results_file(tmp_path, monkeypatch: pytest.
 def test_a_worker_that_cannot_start_is_a_named_error(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
     sim = _simulation(3)
-    sim.step()  # the first update has no split pass: no worker yet
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    sim.step()  # the first update has no split pass: the worker started ahead of it is not needed yet
     with pytest.raises(SimulationError, match="could not start the half-cycle worker process"):
         sim.step()
     assert len(sim.history) == 1
+
+
+def test_the_worker_starts_during_the_first_update_when_more_follow(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ProcessHalves.prepare: the worker's interpreter starts beside the first update (one march),
+    not at the second update's split pass; a one-update run starts none."""
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "2")
+    one = _simulation(1)
+    one.run()
+    halves = one.solver.halves
+    assert isinstance(halves, ProcessHalves) and halves._process is None and halves._sending is None
+    sim = _simulation(2)
+    sim.step()
+    halves = sim.solver.halves
+    assert isinstance(halves, ProcessHalves) and halves._process is not None
+    process = halves._process
+    assert process.poll() is None and halves._seq == 0  # started, no job sent yet
+    sim.step()
+    assert halves._process is process and halves._seq >= 1  # the same worker took the split pass
+    sim.close()
+    assert process.poll() is not None and halves._sending is None
