@@ -284,7 +284,7 @@ class ProcessHalves:
             raise self._died() from error
 
     def start(self, job: HalfJob) -> None:
-        """Send ``job`` to the worker (started on the first job)."""
+        """Send ``job`` to the worker (started here unless :meth:`prepare` started it)."""
         if self._pending is not None:  # a job abandoned by an error here: its reply is dropped
             self._receive(self._pending)
         conn = self._conn if self._conn is not None else self._start_worker()

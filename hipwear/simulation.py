@@ -590,7 +590,7 @@ class Simulation:
             and (self.settings.cycles - self.cycles > self.wear.update_interval)
         ):
             # the first update is one march; the split passes of the next begin in a worker
-            # process, started now so that its interpreter and kernels load meanwhile
+            # process, started now so that its interpreter starts meanwhile
             prepare()
         keep = self._continues_lineage()
         result, wear, solved = self.run_cycle(keep_preconditioners=keep)

@@ -162,8 +162,8 @@ def implicit_cycle_wear(
         raise InvalidParameterError("implicit wear update: one pressure and one mobility map per step needed")
     q = np.asarray(rotations, dtype=float)
     # one step at a time, nothing stacked: at 257 nodes a (steps, n, n) array is 53 MB, and the
-    # stacked pressures, mobilities and their products were the run's peak memory (session 33);
-    # the sums are the same additions in the same order as np.sum(..., axis=0)
+    # stacked pressures, mobilities and their products took this update's resident memory 135 MB
+    # higher (session 33); the sums are the same additions in the same order as np.sum(axis=0)
     explicit: FloatArray = np.zeros(cup_grid.shape)
     g: FloatArray = np.zeros(cup_grid.shape)
     for p, m in zip(pressures, mobilities, strict=True):
