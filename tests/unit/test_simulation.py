@@ -377,21 +377,27 @@ def _same_file(expected: Path, actual: Path) -> None:
     assert y.identical(x)
 
 
-def test_appended_results_equal_a_full_write_at_every_update(
-    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """The writer's later writes append the new update to a copy of its last file
-    (hipwear.results.commit_results); each file equals a full write of the same history."""
+def _spy_appends(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
+    """Record the outcome of every append the results writer tries (hipwear.results._append)."""
     import hipwear.results as results
 
     appended: list[bool] = []
+    results_append = results._append
 
     def spy(*args: object) -> bool:
         appended.append(results_append(*args))  # type: ignore[arg-type]
         return appended[-1]
 
-    results_append = results._append
     monkeypatch.setattr(results, "_append", spy)
+    return appended
+
+
+def test_appended_results_equal_a_full_write_at_every_update(
+    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The writer's later writes append the new update to a copy of its last file
+    (hipwear.results.commit_results); each file equals a full write of the same history."""
+    appended = _spy_appends(monkeypatch)
     sim, _ = finished
     history = sim.history
     out = tmp_path / "appended.nc"
@@ -416,16 +422,7 @@ def test_a_resumed_writer_appends_after_the_updates_its_file_holds(
 ) -> None:
     """ResultsWriter(written=k) (hipwear run --resume): no write until the simulation has more than
     the k updates the file holds, then an append after them (no full rewrite of the history)."""
-    import hipwear.results as results
-
-    appended: list[bool] = []
-    results_append = results._append
-
-    def spy(*args: object) -> bool:
-        appended.append(results_append(*args))  # type: ignore[arg-type]
-        return appended[-1]
-
-    monkeypatch.setattr(results, "_append", spy)
+    appended = _spy_appends(monkeypatch)
     sim, path = finished
     history = sim.history
     out = tmp_path / "resumed.nc"
