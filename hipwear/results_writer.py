@@ -11,8 +11,8 @@ of the whole history.  The writer's first write in a process is a full one, or, 
 run (``written``: the updates the file holds), an append after the updates the file holds (the
 updates the resumed run repeats are not written again: it repeats them exactly); each later one
 appends to the file it wrote last.  At 257 nodes, 15 MC, a full write stacks the whole history
-(150 updates' maps, about 0.6 GB): resuming such a file for two updates peaked at 2.45 GB
-resident with a full first write and at 1.83 GB with the append (65.7 against 73.8 s wall;
+(150 updates' maps, about 0.6 GB): resuming such a file for two updates peaked at 2.50 GB
+resident with a full first write and at 1.87 GB with the append (65.7 against 73.8 s wall;
 session 33).
 
 Where the time goes (65 nodes, 150 updates, session 31): taking the results about 1 ms; on the
