@@ -201,6 +201,8 @@ def implicit_cycle_wear(
 
     acc = CycleWearAccumulator(cup_grid, head_grid, plans)
     for k, (p, m) in enumerate(zip(pressures, mobilities, strict=True)):
+        # thresholded again rather than kept from the first loop (a kept list would be the
+        # 53 MB stack again at 257 nodes; the threshold costs about 15 us per step at 65)
         p_k = _contact_pressure(p)
         corrected = np.where(p_k > 0.0, np.asarray(m, dtype=float) * np.maximum(p_k + dp, 0.0), 0.0)
         acc.add_step(corrected, q[k], dt)
