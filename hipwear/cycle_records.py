@@ -157,8 +157,9 @@ class CycleResult:
     cycles : tuple of CycleRecord
         All computed cycles, first (cold) to last.
     steps : tuple of SteadyResult
-        The full solutions of the last cycle's steps (the warm start of the next run, and the
-        fields the wear integration needs).
+        The solutions of the last cycle's steps (the warm start of the next run, and the
+        fields the wear integration needs); their ``deformation`` is None (not kept: memory),
+        but for a steady start taken as step 0.
     grid : CupGrid
         The cup grid.
     periodic : bool

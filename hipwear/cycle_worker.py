@@ -167,7 +167,7 @@ def _regrid(results: list[SteadyResult], grid: CupGrid) -> list[SteadyResult]:
     """Return results that came from another process on this process's grid object, read-only."""
     out = []
     for r in results:
-        for arr in (r.pressure, r.film, r.deformation):
+        for arr in (r.pressure, r.film):
             arr.setflags(write=False)
         out.append(replace(r, grid=grid))
     return out

@@ -60,8 +60,13 @@ class SteadyResult:
 
     Attributes
     ----------
-    pressure, film, deformation : ndarray, shape (n, n)
-        p (Pa), h (m) and delta (m) on the cup grid.
+    pressure, film : ndarray, shape (n, n)
+        p (Pa) and h (m) on the cup grid.
+    deformation : ndarray, shape (n, n), or None
+        delta (m) on the cup grid; None on the time steps a gait cycle keeps
+        (:class:`hipwear.transient.CycleSolver`: nothing reads them, and at 257 nodes they held
+        53 MB per cycle; ``problem.deformation(pressure / problem.p_scale) * problem.clearance``
+        gives it again).
     h_min_m, h_central_m : float
         Minimum film over the domain and film at the node nearest the load direction (m),
         model.md 10.1.
@@ -89,7 +94,7 @@ class SteadyResult:
     grid: CupGrid = field(repr=False)
     pressure: FloatArray = field(repr=False)
     film: FloatArray = field(repr=False)
-    deformation: FloatArray = field(repr=False)
+    deformation: FloatArray | None = field(repr=False)
     h_min_m: float
     h_central_m: float
     p_max_pa: float

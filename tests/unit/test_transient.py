@@ -141,6 +141,21 @@ def test_films_respect_the_floor_and_steps_are_converged(cycle: tuple[CycleSolve
     assert np.all(last.iterations >= 1)
 
 
+def test_the_kept_steps_hold_no_deformation_and_the_documented_formula_gives_it_again(
+    cycle: tuple[CycleSolver, CycleResult],
+) -> None:
+    """The kept steps' deformation is None (memory, session 34); the film of a step is its rigid
+    gap plus ``problem.deformation(p / p_scale) * clearance`` (unworn: no extra film)."""
+    solver, result = cycle
+    assert all(step.deformation is None for step in result.steps)
+    prob = solver.problem
+    for step in result.steps[::17]:
+        delta = prob.deformation(step.pressure / prob.p_scale) * prob.clearance
+        rigid = prob.rigid_film(step.eccentricity_m / prob.clearance) * prob.clearance
+        np.testing.assert_allclose(step.film, rigid + delta, rtol=0, atol=1e-6 * float(step.film.max()))
+        assert float(np.abs(delta).max()) > 10 * step.h_min_m  # a real deformation, not zeros
+
+
 def test_time_averaged_maps_carry_the_mean_load(cycle: tuple[CycleSolver, CycleResult]) -> None:
     """The load balance is linear in p, so the time-averaged pressure carries the time-averaged load;
     the central section is theta = 90 deg, phi from 45 to 225 deg (model.md 1.3)."""
