@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_split import HalfJob, HalfSolver, LocalHalves
-from .ehl import SteadyResult
+from .ehl import MEMORY_GRID_LIMIT, SteadyResult
 from .errors import ConvergenceError, InvalidParameterError
 from .gait import GaitProfile
 from .grid import CupGrid, FloatArray
@@ -54,14 +54,20 @@ DepthSource = Callable[[], "tuple[FloatArray, FloatArray] | None"]
 class WearGap:
     """The wear gap ``d_c + d_h(Q(t)^T r_hat)`` (m) at time t of the cycle, model.md section 2.
 
-    Each time's gap is sampled once per geometry (:meth:`reset` after an update) and kept
-    read-only; zero before any wear (``worn`` False).
+    Each time's gap is sampled once per geometry (:meth:`reset` after an update) and, with
+    ``keep``, kept read-only for the steps that need it again (a second pass); zero before any
+    wear (``worn`` False).  A cycle's gaps are 100 grid-sized arrays (53 MB at 257 nodes, where
+    sampling one takes about 3.4 ms against a step's 250 ms): kept up to
+    ``MEMORY_GRID_LIMIT`` nodes only.
     """
 
-    def __init__(self, state: WearState, profile: GaitProfile, plans: SamplingPlans) -> None:
+    def __init__(
+        self, state: WearState, profile: GaitProfile, plans: SamplingPlans, keep: bool = True
+    ) -> None:
         self.state = state
         self.profile = profile
         self.plans = plans
+        self.keep = keep
         self.worn = False
         self._gaps: dict[float, FloatArray] = {}
 
@@ -77,7 +83,8 @@ class WearGap:
         if gap is None:
             gap = self.state.depth_on_cup(self.profile.rotation(t), plans=self.plans)
             gap.setflags(write=False)
-            self._gaps[t] = gap
+            if self.keep:
+                self._gaps[t] = gap
         return gap
 
 
@@ -128,7 +135,8 @@ def _serve(conn: Connection, spec: WorkerSpec) -> None:
     )
     grid = solver.grid
     head = HeadGrid.matching(grid)
-    gap = WearGap(WearState(grid, head), spec.profile, SamplingPlans(grid, head, spec.sampling_budget_mb))
+    plans = SamplingPlans(grid, head, spec.sampling_budget_mb)
+    gap = WearGap(WearState(grid, head), spec.profile, plans, keep=grid.n <= MEMORY_GRID_LIMIT)
     solver.gap = gap
     while True:
         try:

@@ -336,14 +336,19 @@ class Simulation:
         # to 129 nodes (133 MB there; none at 257, whose memory goal is 2 GB)
         budget = SAMPLING_BUDGET_MB if grid.n <= MEMORY_GRID_LIMIT else 0.0
         self._plans = SamplingPlans(grid, self.head_grid, budget)
-        self._wear_gap = WearGap(self.state, self.profile, self._plans)
+        self._wear_gap = WearGap(self.state, self.profile, self._plans, keep=grid.n <= MEMORY_GRID_LIMIT)
         self.solver.gap = self._wear_gap
         split = self.settings.split_cycle
         if split == "on" or (split == "auto" and grid.n <= MEMORY_GRID_LIMIT):
             self.solver.halves = half_solver(self.solver, self._depths, budget)
         samples = self.profile.sample(self.settings.steps, self.settings.kinematics)
         self._rotations: FloatArray = samples["Q"]
-        self._speeds = np.stack([sliding_speed(grid, w) for w in samples["omega"]])
+        self._omegas: FloatArray = samples["omega"]
+        # the sliding speed of each step, kept up to MEMORY_GRID_LIMIT nodes (above, 100 maps are
+        # 53 MB, and one takes about 0.5 ms to compute at 257 nodes against a step's 250 ms)
+        self._speeds: FloatArray | None = (
+            np.stack([sliding_speed(grid, w) for w in self._omegas]) if grid.n <= MEMORY_GRID_LIMIT else None
+        )
         self.history: list[Snapshot] = []
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
@@ -386,11 +391,17 @@ class Simulation:
         """Return the wear depths (cup, head; m) the gap is sampled from, None before any wear."""
         return (self.state.cup_depth, self.state.head_depth) if self._wear_gap.worn else None
 
+    def _speed(self, k: int) -> FloatArray:
+        """Sliding speed v (m/s) at the cup nodes at step ``k`` (model.md 3.1)."""
+        if self._speeds is not None:
+            return self._speeds[k]
+        return sliding_speed(self.grid, self._omegas[k])
+
     def _on_step(self, k: int, cycle: int, result: SteadyResult) -> None:
         # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase); a
         # pass that ends early (the cycle solver's rolling window) leaves the last pass's later
         # steps in place: the rates and volumes per step are those of the window either way
-        rate = wear_rate(result.pressure, result.film, self._speeds[k], self.wear)
+        rate = wear_rate(result.pressure, result.film, self._speed(k), self.wear)
         if cycle != self._run_cycle:
             if self._run_cycle >= 0:
                 self._run_volumes.append(float(np.sum(self._step_volumes)))  # the pass before, complete
@@ -546,7 +557,7 @@ class Simulation:
     def _implicit_maps(self, result: CycleResult, interval: int) -> tuple[FloatArray, FloatArray]:
         """Per-cycle cup and head maps of the linearly implicit update (:mod:`hipwear.wear_update`)."""
         pressures = [np.asarray(s.pressure) for s in result.steps]
-        mobilities = [wear_mobility(s.film, self._speeds[k], self.wear) for k, s in enumerate(result.steps)]
+        mobilities = [wear_mobility(s.film, self._speed(k), self.wear) for k, s in enumerate(result.steps)]
         cup, head, correction = implicit_cycle_wear(
             pressures,
             mobilities,

@@ -621,3 +621,36 @@ def test_the_wear_gap_is_sampled_once_per_step_time_and_update() -> None:
     after = gap(t)
     np.testing.assert_array_equal(after, sim.state.depth_on_cup(sim.profile.rotation(t)))
     assert float(np.max(after - first)) > 0.0  # the second update deepened the scar
+
+
+def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_are_the_same(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Above ``MEMORY_GRID_LIMIT`` (257 nodes) the simulation keeps neither the sliding speeds of
+    the steps nor the sampled wear gaps (53 MB each at 257 nodes, session 34) and computes them
+    when needed: the same arithmetic, so the same volumes and maps to the bit (33 nodes with
+    the limit lowered to 17; the cycle unsplit in both, as above the limit)."""
+
+    def run() -> Simulation:
+        sim = Simulation(
+            _params(),
+            WearLaw(update_interval=INTERVAL),
+            RunSettings(cycles=2 * INTERVAL, steps=STEPS, split_cycle="off"),
+        )
+        sim.run()
+        return sim
+
+    kept = run()
+    assert kept._speeds is not None
+    monkeypatch.setattr("hipwear.simulation.MEMORY_GRID_LIMIT", 17)
+    lean = run()
+    assert lean._speeds is None
+    gap = lean.solver.gap
+    assert gap is not None and not gap.keep  # type: ignore[attr-defined]
+    t = float(lean.solver.times[3])
+    assert gap(t) is not gap(t)  # sampled anew at every call
+    np.testing.assert_array_equal(gap(t), kept.solver.gap(t))  # type: ignore[misc]
+    for a, b in zip(kept.history, lean.history, strict=True):
+        assert (a.volume_cup_m3, a.volume_head_m3) == (b.volume_cup_m3, b.volume_head_m3)
+        np.testing.assert_array_equal(a.wear_depth_cup, b.wear_depth_cup)
+        np.testing.assert_array_equal(a.wear_depth_head, b.wear_depth_head)
