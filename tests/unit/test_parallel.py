@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -21,6 +25,42 @@ def test_thread_count_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> 
         monkeypatch.setenv("HIPWEAR_THREADS", bad)
         with pytest.raises(InvalidParameterError, match="HIPWEAR_THREADS must be 1 or 2"):
             thread_count()
+
+
+_BLAS_THREADS = (
+    "from threadpoolctl import threadpool_info\n"
+    "print(max(i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'))"
+)
+
+
+def _blas_threads(code: str, **env: str) -> int:
+    """The largest BLAS thread count a fresh interpreter has after ``code`` (the variables unset)."""
+    clean = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+    }
+    out = subprocess.run(
+        [sys.executable, "-c", code + "\n" + _BLAS_THREADS],
+        env={**clean, **env},
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    return int(out.stdout.strip())
+
+
+def test_blas_runs_one_thread_also_when_numpy_was_imported_before_hipwear() -> None:
+    """hipwear._threads: the variables act on BLAS libraries loaded after them; those NumPy and
+    SciPy loaded before hipwear are set to one thread at import (session 34); a user's own
+    count stands either way."""
+    numpy_first = "import numpy, scipy.linalg"
+    if (os.cpu_count() or 1) > 1:
+        assert _blas_threads(numpy_first) > 1  # the case exists: one thread per core otherwise
+    assert _blas_threads(numpy_first + "\nimport hipwear") == 1
+    assert _blas_threads("import hipwear\nimport numpy, scipy.linalg") == 1
+    assert _blas_threads(numpy_first + "\nimport hipwear", OPENBLAS_NUM_THREADS="2") == 2
 
 
 def test_run_pair_runs_both_calls_and_raises_their_errors(monkeypatch: pytest.MonkeyPatch) -> None:
