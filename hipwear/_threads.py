@@ -11,7 +11,7 @@ hipwear (``import numpy as np`` first) has NumPy's OpenBLAS, and SciPy's if impo
 running one thread per core; those are then set to one thread at run time (threadpoolctl), unless
 the user set one of the variables.  Session 34 found such a script's 257-node wear updates
 (resumed at 15.4 MC, three updates) ending 3.1e-9 relative off in volume from the same updates
-run by ``hipwear run`` (one thread), and the run slower.
+run by ``hipwear run`` (one thread).
 """
 
 from __future__ import annotations

@@ -723,7 +723,7 @@ class CycleSolver:
         except ConvergenceError as exc:
             raise ConvergenceError(f"cycle {cycle}, step {k} (t = {self.times[k]:.4g} s): {exc}") from exc
         # the kept steps hold no deformation: nothing reads it, and two cycles of it were 106 MB at
-        # 257 nodes (a late update resumed at 15.4 MC peaked 163 MB lower without it, session 34)
+        # 257 nodes (three late updates resumed at 15.4 MC peaked 162,544 KiB lower without it, session 34)
         result = replace(result, deformation=None)
         log.debug(
             "cycle %d step %d t %.4f: h_min %.2f nm, h_c %.2f nm, p_max %.2f MPa, %d iterations",
