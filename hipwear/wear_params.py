@@ -164,8 +164,8 @@ class RunSettings(ParamsBase):
         doc="Solve the second half of each update's first pass from a predicted state beside the "
         "first half (hipwear.cycle_split; in a second process from 65 nodes on a machine with 2+ "
         "cores, the results the same either way); off: one sequential march; auto: on up to 129 "
-        "nodes, off above (the second process's memory: 257 nodes, three late updates, 2.09 GB "
-        "summed against 1.63 GB, session 34).",
+        "nodes, off above (the second process's memory: 257 nodes, three late updates, 2.14 GB "
+        "summed against 1.67 GB, session 34).",
     )
     preconditioner_lineage = param.Integer(
         8,
