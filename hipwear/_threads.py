@@ -31,11 +31,15 @@ def limit_loaded_blas() -> bool:
     """Set the BLAS libraries loaded so far to one thread (module docstring); whether it was done.
 
     Nothing is done where the user set a thread count or NumPy was imported after hipwear (then
-    the variables above act), or where threadpoolctl finds no BLAS library to limit.
+    the variables above act), or where threadpoolctl (a dependency) is missing or finds no BLAS
+    library to limit.
     """
     if USER_SET or not BLAS_LOADED_BEFORE:
         return False
-    from threadpoolctl import threadpool_info, threadpool_limits
+    try:
+        from threadpoolctl import threadpool_info, threadpool_limits
+    except ImportError:  # a broken install: hipwear still imports, with the threads as they are
+        return False
 
     if not any(info.get("user_api") == "blas" for info in threadpool_info()):
         return False
