@@ -54,20 +54,17 @@ DepthSource = Callable[[], "tuple[FloatArray, FloatArray] | None"]
 class WearGap:
     """The wear gap ``d_c + d_h(Q(t)^T r_hat)`` (m) at time t of the cycle, model.md section 2.
 
-    Each time's gap is sampled once per geometry (:meth:`reset` after an update) and, with
-    ``keep``, kept read-only for the steps that need it again (a second pass); zero before any
-    wear (``worn`` False).  A cycle's gaps are 100 grid-sized arrays (53 MB at 257 nodes, where
-    sampling one takes about 3.4 ms against a step's 250 ms): kept up to
-    ``MEMORY_GRID_LIMIT`` nodes only.
+    Each time's gap is sampled once per geometry (:meth:`reset` after an update) and, up to
+    ``MEMORY_GRID_LIMIT`` nodes (``keep``), kept read-only for the steps that need it again (a
+    second pass); zero before any wear (``worn`` False).  A cycle's gaps are 100 grid-sized
+    arrays: 53 MB at 257 nodes, where sampling one takes about 3.4 ms against a step's 250 ms.
     """
 
-    def __init__(
-        self, state: WearState, profile: GaitProfile, plans: SamplingPlans, keep: bool = True
-    ) -> None:
+    def __init__(self, state: WearState, profile: GaitProfile, plans: SamplingPlans) -> None:
         self.state = state
         self.profile = profile
         self.plans = plans
-        self.keep = keep
+        self.keep = state.cup_grid.n <= MEMORY_GRID_LIMIT
         self.worn = False
         self._gaps: dict[float, FloatArray] = {}
 
@@ -135,8 +132,7 @@ def _serve(conn: Connection, spec: WorkerSpec) -> None:
     )
     grid = solver.grid
     head = HeadGrid.matching(grid)
-    plans = SamplingPlans(grid, head, spec.sampling_budget_mb)
-    gap = WearGap(WearState(grid, head), spec.profile, plans, keep=grid.n <= MEMORY_GRID_LIMIT)
+    gap = WearGap(WearState(grid, head), spec.profile, SamplingPlans(grid, head, spec.sampling_budget_mb))
     solver.gap = gap
     while True:
         try:

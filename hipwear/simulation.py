@@ -336,7 +336,7 @@ class Simulation:
         # to 129 nodes (133 MB there; none at 257, whose memory goal is 2 GB)
         budget = SAMPLING_BUDGET_MB if grid.n <= MEMORY_GRID_LIMIT else 0.0
         self._plans = SamplingPlans(grid, self.head_grid, budget)
-        self._wear_gap = WearGap(self.state, self.profile, self._plans, keep=grid.n <= MEMORY_GRID_LIMIT)
+        self._wear_gap = WearGap(self.state, self.profile, self._plans)
         self.solver.gap = self._wear_gap
         split = self.settings.split_cycle
         if split == "on" or (split == "auto" and grid.n <= MEMORY_GRID_LIMIT):

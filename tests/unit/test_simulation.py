@@ -643,6 +643,7 @@ def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_ar
     kept = run()
     assert kept._speeds is not None
     monkeypatch.setattr("hipwear.simulation.MEMORY_GRID_LIMIT", 17)
+    monkeypatch.setattr("hipwear.cycle_worker.MEMORY_GRID_LIMIT", 17)
     lean = run()
     assert lean._speeds is None
     gap = lean.solver.gap
