@@ -130,8 +130,15 @@ class SolveMemory:
         return self._preconditioners.get(key)
 
     def store_preconditioner(self, key: Any, kept: KeptPreconditioner) -> None:
-        """Keep ``kept`` under ``key`` if the budget allows (replacing the old one, or re-sized)."""
+        """Keep ``kept`` under ``key`` if the budget allows (replacing the old one, or re-sized).
+
+        A memory without a budget (above ``MEMORY_GRID_LIMIT``) stores nothing and does not ask
+        the size: SuperLU builds its L and U to count them (257 nodes: 5 ms per build, 0.70 s of
+        a late 52 s update in session 34's profile).
+        """
         self.discard(key)
+        if self.budget_bytes == 0:
+            return
         size = kept.nbytes
         if self.nbytes + size <= self.budget_bytes:
             self._preconditioners[key] = kept

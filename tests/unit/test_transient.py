@@ -487,6 +487,23 @@ def test_run_starts_with_an_empty_memory_and_the_budget_bounds_it(
         CycleSolver(_params(), load_profile("prosim"), STEPS, memory_budget_mb=-1.0)
 
 
+def test_a_memory_without_a_budget_stores_nothing_and_never_asks_the_size() -> None:
+    """Above the grid limit the memory's budget is 0: a build is not stored, and its size (which
+    SuperLU computes by building L and U, 5 ms at 257 nodes) is not asked (session 34)."""
+    from hipwear.preconditioners import SolveMemory
+
+    class Unsized:
+        @property
+        def nbytes(self) -> int:
+            raise AssertionError("size asked")
+
+    empty = SolveMemory(0.0)
+    empty.store_preconditioner(3, Unsized())  # type: ignore[arg-type]
+    assert empty.preconditioner(3) is None and len(empty) == 0 and empty.nbytes == 0
+    with pytest.raises(AssertionError, match="size asked"):  # with a budget the size decides
+        SolveMemory(1.0).store_preconditioner(3, Unsized())  # type: ignore[arg-type]
+
+
 def test_the_default_memory_is_off_above_the_grid_limit(
     cycle: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
 ) -> None:
