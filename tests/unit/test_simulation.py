@@ -45,9 +45,11 @@ def _params():
     return params
 
 
-def _simulation(updates: int = UPDATES) -> Simulation:
+def _simulation(updates: int = UPDATES, **settings: object) -> Simulation:
     return Simulation(
-        _params(), WearLaw(update_interval=INTERVAL), RunSettings(cycles=updates * INTERVAL, steps=STEPS)
+        _params(),
+        WearLaw(update_interval=INTERVAL),
+        RunSettings(cycles=updates * INTERVAL, steps=STEPS, **settings),
     )
 
 
@@ -632,11 +634,7 @@ def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_ar
     the limit lowered to 17; the cycle unsplit in both, as above the limit)."""
 
     def run() -> Simulation:
-        sim = Simulation(
-            _params(),
-            WearLaw(update_interval=INTERVAL),
-            RunSettings(cycles=2 * INTERVAL, steps=STEPS, split_cycle="off"),
-        )
+        sim = _simulation(2, split_cycle="off")
         sim.run()
         return sim
 
