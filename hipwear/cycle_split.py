@@ -6,7 +6,9 @@ The march is sequential only through the film each step hands the next (the sque
 H^{n-1}; nothing else is carried).  So the pass is split where the load begins its stance
 peak (:func:`split_position`), and the steps after that are solved, beside the first half,
 from a *predicted* film of the step before them, the way the pass itself starts from a predicted
-film (:meth:`hipwear.Simulation.warm_start` extrapolates both over the last two updates).  When
+film (:meth:`hipwear.Simulation.warm_start` extrapolates it over the last two updates;
+:meth:`hipwear.Simulation.split_film` fits the split's over the last four,
+:func:`split_film_weights`).  When
 the first half arrives at that step, its film is compared with the prediction by the start-state
 rule of the cycle solver (:func:`~hipwear.cycle_records.state_defect` below the periodicity
 tolerance, as the pass's own end is compared with its start).  If it passes, the two halves
@@ -34,12 +36,13 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from .ehl import SolveMemory, SteadyResult
+from .grid import FloatArray
 from .time_step import corrected_guess
 
 if TYPE_CHECKING:
     from .transient import CycleSolver
 
-__all__ = ["HalfJob", "HalfSolver", "LocalHalves", "split_position"]
+__all__ = ["SPLIT_FIT_FILMS", "HalfJob", "HalfSolver", "LocalHalves", "split_film_weights", "split_position"]
 
 
 @dataclass(frozen=True)
@@ -170,3 +173,39 @@ def split_position(load_magnitude: Any, start: int) -> int:
     above = np.flatnonzero(load[order] > SPLIT_LOAD_FRACTION * float(load.max()))
     position = int(above[0]) if above.size and load.max() > load.min() else n // 2
     return min(max(position, 1), n - 1)
+
+
+# the predicted film before the second half is fitted over this many updates' films (from then on)
+SPLIT_FIT_FILMS = 4
+
+
+def split_film_weights(solved_at: Any, target: float) -> FloatArray:
+    """Return the weights of the split film's prediction from the films of the last four updates.
+
+    The least-squares quadratic in the cycles worn through the four films of the step before the
+    split (those of the last four updates' periodic cycles, oldest first, solved with the wear
+    of ``solved_at`` cycles), evaluated at ``target`` (the cycles worn at the next update): the
+    prediction is ``sum_j w_j F_j`` node by node.  Equal intervals give w = (0.75, -1.25, -0.75,
+    2.25).  The linear extrapolation of the last two, F_u + r (F_u - F_{u-1}), is off by the
+    second difference of the films, which the running-in makes large early in a run; a
+    quadratic through the last three (weights 1, -3, 3) removes that but amplifies the films'
+    update-to-update noise (their Newton tolerance) late in a run; the fit over four does both.
+
+    Measured (Head 28, 65 nodes, 15 MC, the films of step 6 of each update's periodic cycle,
+    session 35): predictions off by 1 % or more (a failed split, the second half solved again)
+    at 12 of the 145 updates from the sixth on against 27 for the linear extrapolation (62 for the
+    quadratic through three), at 2 against 15 of the 120 from the 31st on (median defect 0.28 %
+    against 0.51 %).  In a full run: 15 second halves solved again against 31, the same
+    27 updates in two passes, V = 0.209137 against 0.209163 mm^3 (one unsplit march: 0.209137).
+    """
+    t = np.asarray(solved_at, dtype=float)
+    if t.shape != (SPLIT_FIT_FILMS,) or not np.all(np.diff(t) > 0.0) or not target > t[-1]:
+        raise ValueError(
+            f"solved_at must be {SPLIT_FIT_FILMS} increasing cycle counts below target, got {t}, {target}"
+        )
+    scale = t[-1] - t[-2]
+    tau = (t - t[-1]) / scale
+    at = (target - t[-1]) / scale
+    basis = np.vander(tau, 3, increasing=True)  # 1, tau, tau^2
+    weights: FloatArray = np.array([1.0, at, at * at]) @ np.linalg.solve(basis.T @ basis, basis.T)
+    return weights

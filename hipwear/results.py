@@ -20,7 +20,10 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
   files hold the state after their last update) and ``restart_prior_*``, from the second
   update on: what the extrapolated warm start reads of the update before,
   :meth:`hipwear.simulation.Simulation.warm_start` (a file without them resumes with the plain
-  warm start for one update); ``gait_table``: the gait profile used;
+  warm start for one update), and from the fourth ``restart_prior_earlier_split_films`` (dim
+  ``earlier_update``), the split films of the updates before that, which
+  :meth:`~hipwear.simulation.Simulation.split_film` fits (a file without them resumes with the
+  linear prediction for two updates); ``gait_table``: the gait profile used;
 * attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
   ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
 
@@ -304,7 +307,7 @@ def _prior_vars(prior: PriorCycle | None) -> dict[str, xr.Variable]:
     if prior is None:
         return {}
     doc = "restart state (SI, full precision), the periodic cycle of the update before: "
-    return {
+    out = {
         "restart_prior_pressure": xr.Variable(
             ("step", "theta", "phi"), prior.pressure, {"units": "Pa", "long_name": doc + "p"}
         ),
@@ -314,17 +317,20 @@ def _prior_vars(prior: PriorCycle | None) -> dict[str, xr.Variable]:
         "restart_prior_start_film": xr.Variable(
             ("theta", "phi"), prior.start_film, {"units": "m", "long_name": doc + "h at the start step"}
         ),
-    } | (
-        {}
-        if prior.split_film is None
-        else {
-            "restart_prior_split_film": xr.Variable(
-                ("theta", "phi"),
-                prior.split_film,
-                {"units": "m", "long_name": doc + "h before the split pass's second half"},
-            )
-        }
-    )
+    }
+    split = "h before the split pass's second half"
+    if prior.split_film is not None:
+        out["restart_prior_split_film"] = xr.Variable(
+            ("theta", "phi"), prior.split_film, {"units": "m", "long_name": doc + split}
+        )
+    if prior.earlier_split_films:
+        earlier = f"restart state (SI, full precision): {split} in the updates before that, oldest first"
+        out["restart_prior_earlier_split_films"] = xr.Variable(
+            ("earlier_update", "theta", "phi"),
+            np.stack(prior.earlier_split_films),
+            {"units": "m", "long_name": earlier},
+        )
+    return out
 
 
 def check_writable(path: str | Path, force: bool = False) -> Path:
@@ -614,6 +620,11 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
             eccentricity_m=ds["restart_prior_eccentricity"].values,
             start_film=ds["restart_prior_start_film"].values,
             split_film=ds["restart_prior_split_film"].values if "restart_prior_split_film" in ds else None,
+            earlier_split_films=(
+                tuple(ds["restart_prior_earlier_split_films"].values)
+                if "restart_prior_earlier_split_films" in ds
+                else ()
+            ),
         )
     restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values), prior)
     history = _history(ds)

@@ -48,7 +48,8 @@ equals an uninterrupted run (issue 4, acceptance 5).
 
 Split passes (``RunSettings.split_cycle``, :mod:`hipwear.cycle_split`): from the second update on,
 the first pass of an update is marched in two halves at once, the second (ProSim: steps 7-61)
-from the film before it predicted by the same extrapolation as the pass's start
+from the film before it predicted by the same extrapolation as the pass's start, and from the
+fifth update on by a least-squares quadratic through the last four updates' films there
 (:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
 by more than the periodicity tolerance, the second half is solved again from it.  Up to 129
 nodes the second half runs in a worker process on the other core (:mod:`hipwear.cycle_worker`;
@@ -83,6 +84,7 @@ from typing import Any
 import numpy as np
 
 from .cycle_records import CycleRecord, CycleResult
+from .cycle_split import SPLIT_FIT_FILMS, split_film_weights
 from .cycle_worker import WearGap, half_solver
 from .ehl import MEMORY_GRID_LIMIT, SteadyResult, admissible_pressure
 from .errors import ConvergenceError, InvalidParameterError, SimulationError
@@ -224,21 +226,40 @@ class PriorCycle:
     split_film : ndarray, shape (n, n), or None
         Film (m) of the step before the second half of a split pass (``CycleSolver.split_step -
         1``, :mod:`hipwear.cycle_split`); None in files written before it was kept.
+    earlier_split_films : tuple of ndarray (n, n)
+        The same film of the (up to ``SPLIT_FIT_FILMS - 2``) updates before this one's, oldest
+        first (:meth:`Simulation.split_film` fits the last four); empty in files written before
+        session 35.
     """
 
     pressure: FloatArray = field(repr=False)
     eccentricity_m: FloatArray
     start_film: FloatArray = field(repr=False)
     split_film: FloatArray | None = field(default=None, repr=False)
+    earlier_split_films: tuple[FloatArray, ...] = field(default=(), repr=False)
 
     @classmethod
-    def of(cls, steps: tuple[SteadyResult, ...], start_step: int, split_step: int) -> PriorCycle:
-        """Return the part of the periodic cycle ``steps`` that :meth:`Simulation.warm_start` reads."""
+    def of(
+        cls,
+        steps: tuple[SteadyResult, ...],
+        start_step: int,
+        split_step: int,
+        before: PriorCycle | None = None,
+    ) -> PriorCycle:
+        """Return the part of the periodic cycle ``steps`` that :meth:`Simulation.warm_start` reads.
+
+        ``before``: the prior cycle of ``steps``' own update, whose split films are carried on
+        (``earlier_split_films``).
+        """
+        earlier: tuple[FloatArray, ...] = ()
+        if before is not None and before.split_film is not None:
+            earlier = (*before.earlier_split_films, before.split_film)[-(SPLIT_FIT_FILMS - 2) :]
         return cls(
             pressure=np.stack([np.asarray(s.pressure) for s in steps]),
             eccentricity_m=np.stack([np.asarray(s.eccentricity_m, dtype=float) for s in steps]),
             start_film=np.array(steps[start_step].film, dtype=float),
             split_film=np.array(steps[split_step].film, dtype=float),
+            earlier_split_films=earlier,
         )
 
 
@@ -536,15 +557,41 @@ class Simulation:
     def split_film(self) -> FloatArray | None:
         """Return the predicted film (m) before the second half of the next update's split pass.
 
-        The film of the restart cycle's step ``CycleSolver.split_step - 1`` extrapolated as
-        :meth:`warm_start` extrapolates the start film (and clipped the same way); None where it
-        cannot be (before the third update, or a file without the earlier cycle's split film):
-        the split pass then starts its second half from the restart cycle's own film there.
+        From the fifth update on (four periodic cycles' films of step ``CycleSolver.split_step -
+        1`` known: the restart cycle's, its prior's and the prior's ``earlier_split_films``), the
+        least-squares quadratic through them in the cycles worn
+        (:func:`~hipwear.cycle_split.split_film_weights`), clipped as :meth:`warm_start` clips the
+        start film; before, the restart cycle's film there extrapolated linearly as the start
+        film is.  None where neither can be (before the third update, or a file without the
+        earlier cycle's split film): the split pass then starts its second half from the
+        restart cycle's own film there.
         """
         prior = None if self.restart is None else self.restart.prior
+        fitted = self._fitted_split_film(prior)
+        if fitted is not None:
+            return fitted
         return self._extrapolated_film(
             self.solver.split_step - 1, None if prior is None else prior.split_film
         )
+
+    def _fitted_split_film(self, prior: PriorCycle | None) -> FloatArray | None:
+        """Return the split film fitted over the last four updates (:meth:`split_film`), or None."""
+        restart = self.restart
+        if restart is None or prior is None or prior.split_film is None:
+            return None
+        if len(prior.earlier_split_films) != SPLIT_FIT_FILMS - 2:
+            return None
+        now = np.asarray(restart.steps[self.solver.split_step - 1].film)
+        films = (*prior.earlier_split_films, prior.split_film, now)
+        if not all(np.all(f > 0.0) for f in films):
+            return None
+        # the cycles worn when each film's cycle was solved: update j's cycle had the wear of the
+        # j - 1 updates before it (history[j - 2].cycles, none for the first)
+        u = len(self.history)
+        solved_at = [float(self.history[j - 2].cycles) if j >= 2 else 0.0 for j in range(u - 3, u + 1)]
+        weights = split_film_weights(solved_at, float(self.cycles))
+        fitted = sum((w * f for w, f in zip(weights, films, strict=True)), np.zeros_like(now))
+        return np.clip(fitted, 0.5 * now, 2.0 * now)
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
@@ -641,7 +688,9 @@ class Simulation:
         prior = (
             None
             if before is None
-            else PriorCycle.of(before.steps, self.solver.warm_start_step - 1, self.solver.split_step - 1)
+            else PriorCycle.of(
+                before.steps, self.solver.warm_start_step - 1, self.solver.split_step - 1, before.prior
+            )
         )
         self.restart = RestartState(result.steps, record, self._cycle_volume, prior)
         seconds = (

@@ -19,7 +19,7 @@ import pytest
 
 from hipwear import get_preset
 from hipwear.cycle_records import CycleResult, state_defect
-from hipwear.cycle_split import LocalHalves, split_position
+from hipwear.cycle_split import SPLIT_FIT_FILMS, LocalHalves, split_film_weights, split_position
 from hipwear.cycle_worker import ProcessHalves
 from hipwear.errors import InvalidParameterError, SimulationError
 from hipwear.gait import load_profile
@@ -52,6 +52,53 @@ def test_the_split_position_is_where_the_load_passes_two_thirds_of_its_peak() ->
     assert load[6] <= 2000.0 < load[7]
     assert split_position(np.full(10, 300.0), 3) == 5  # constant load: the middle
     assert split_position(np.r_[np.zeros(9), 1.0], 9) == 1  # never the very first position
+
+
+def test_the_split_film_weights_fit_a_quadratic_in_the_cycles_worn_by_least_squares() -> None:
+    np.testing.assert_allclose(split_film_weights([0, 1e5, 2e5, 3e5], 4e5), [0.75, -1.25, -0.75, 2.25])
+    t = np.array([0.0, 1e5, 2e5, 2.5e5])  # uneven intervals (a shorter last update)
+    quadratic = 3.0 - 2e-6 * t + 4e-12 * t**2
+    w = split_film_weights(t, 3.1e5)
+    assert w @ quadratic == pytest.approx(3.0 - 2e-6 * 3.1e5 + 4e-12 * 3.1e5**2, rel=1e-12)  # exact
+    noisy = quadratic + np.array([1e-3, -1e-3, 1e-3, -1e-3])  # a least-squares fit, not interpolation
+    assert w @ noisy != pytest.approx(w @ quadratic, rel=1e-6)
+    for bad in ([0, 1e5, 2e5], [0, 2e5, 1e5, 3e5]):
+        with pytest.raises(ValueError, match="increasing cycle counts"):
+            split_film_weights(bad, 4e5)
+    with pytest.raises(ValueError, match="below target"):
+        split_film_weights([0, 1e5, 2e5, 3e5], 3e5)
+
+
+def test_from_the_fifth_update_the_split_film_is_fitted_over_the_last_four_and_kept_in_the_file(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hipwear.results import load_simulation, write_results
+
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "1")
+    sim = _simulation(6)
+    k = sim.solver.split_step - 1
+    films, solved_at = [], []
+    for _ in range(4):
+        solved_at.append(float(sim.cycles))
+        sim.step()
+        films.append(np.array(sim.restart.steps[k].film))  # type: ignore[union-attr]
+    prior = sim.restart.prior  # type: ignore[union-attr]
+    assert prior is not None and len(prior.earlier_split_films) == SPLIT_FIT_FILMS - 2
+    for kept, film in zip((*prior.earlier_split_films, prior.split_film), films[:3], strict=True):
+        np.testing.assert_array_equal(kept, film)
+    fitted = sum(w * f for w, f in zip(split_film_weights(solved_at, float(sim.cycles)), films, strict=True))
+    expected = np.clip(fitted, 0.5 * films[-1], 2.0 * films[-1])
+    linear = sim._extrapolated_film(k, prior.split_film)
+    np.testing.assert_array_equal(sim.split_film(), expected)
+    assert linear is not None and not np.array_equal(linear, expected)
+    sim.step()
+    path = tmp_path / "r.nc"
+    write_results(sim, path)
+    loaded = load_simulation(path, cycles=700_000)
+    start = sim.resume_state().restart.prior  # type: ignore[union-attr]
+    assert start is not None and len(start.earlier_split_films) == SPLIT_FIT_FILMS - 2
+    for a, b in zip(loaded.restart.prior.earlier_split_films, start.earlier_split_films, strict=True):  # type: ignore[union-attr]
+        np.testing.assert_array_equal(a, b)
 
 
 def _rerun(solver: CycleSolver, base: CycleResult, halves, split_film=None) -> CycleResult:
