@@ -540,11 +540,15 @@ class Simulation:
         """r: the last update interval over the one before (the extrapolation's step)."""
         return self.history[-1].interval / self.history[-2].interval
 
-    def _extrapolated_film(self, k: int, before: FloatArray | None) -> FloatArray | None:
+    def _extrapolated_film(
+        self, k: int, before: FloatArray | None, earlier: tuple[FloatArray, ...] = ()
+    ) -> FloatArray | None:
         """Return the restart cycle's film of step ``k`` extrapolated from ``before`` (the prior's).
 
-        ``F_u + r (F_u - F_{u-1})`` clipped to [F_u / 2, 2 F_u]; None before the third update,
-        without ``before`` or where a film is not positive.
+        ``F_u + r (F_u - F_{u-1})``, or, with the films of the two updates before the prior's
+        (``earlier``, oldest first), the least-squares quadratic in the cycles worn through all
+        four (:func:`~hipwear.cycle_split.split_film_weights`); clipped to [F_u / 2, 2 F_u].  None
+        before the third update, without ``before`` or where a film is not positive.
         """
         restart = self.restart
         if restart is None or before is None or len(self.history) < 2:
@@ -552,46 +556,33 @@ class Simulation:
         now = np.asarray(restart.steps[k].film)
         if not np.all(now > 0.0):
             return None
-        return np.clip(now + self._interval_ratio() * (now - before), 0.5 * now, 2.0 * now)
-
-    def split_film(self) -> FloatArray | None:
-        """Return the predicted film (m) before the second half of the next update's split pass.
-
-        From the fifth update on (four periodic cycles' films of step ``CycleSolver.split_step -
-        1`` known: the restart cycle's, its prior's and the prior's ``earlier_split_films``), the
-        least-squares quadratic through them in the cycles worn
-        (:func:`~hipwear.cycle_split.split_film_weights`), clipped as :meth:`warm_start` clips the
-        start film; before, the restart cycle's film there extrapolated linearly as the start
-        film is.  None where neither can be (before the third update, or a file without the
-        earlier cycle's split film): the split pass then starts its second half from the
-        restart cycle's own film there.
-        """
-        prior = None if self.restart is None else self.restart.prior
-        fitted = self._fitted_split_film(prior)
-        if fitted is not None:
-            return fitted
-        return self._extrapolated_film(
-            self.solver.split_step - 1, None if prior is None else prior.split_film
-        )
-
-    def _fitted_split_film(self, prior: PriorCycle | None) -> FloatArray | None:
-        """Return the split film fitted over the last four updates (:meth:`split_film`), or None."""
-        restart = self.restart
-        if restart is None or prior is None or prior.split_film is None:
-            return None
-        if len(prior.earlier_split_films) != SPLIT_FIT_FILMS - 2:
-            return None
-        now = np.asarray(restart.steps[self.solver.split_step - 1].film)
-        films = (*prior.earlier_split_films, prior.split_film, now)
-        if not all(np.all(f > 0.0) for f in films):
-            return None
+        if len(earlier) != SPLIT_FIT_FILMS - 2:
+            return np.clip(now + self._interval_ratio() * (now - before), 0.5 * now, 2.0 * now)
         # the cycles worn when each film's cycle was solved: update j's cycle had the wear of the
         # j - 1 updates before it (history[j - 2].cycles, none for the first)
         u = len(self.history)
         solved_at = [float(self.history[j - 2].cycles) if j >= 2 else 0.0 for j in range(u - 3, u + 1)]
         weights = split_film_weights(solved_at, float(self.cycles))
+        films = (*earlier, before, now)
         fitted = sum((w * f for w, f in zip(weights, films, strict=True)), np.zeros_like(now))
         return np.clip(fitted, 0.5 * now, 2.0 * now)
+
+    def split_film(self) -> FloatArray | None:
+        """Return the predicted film (m) before the second half of the next update's split pass.
+
+        The film of the restart cycle's step ``CycleSolver.split_step - 1`` extrapolated as
+        :meth:`warm_start` extrapolates the start film, and from the fifth update on (the
+        prior's ``earlier_split_films`` known) fitted over the last four updates
+        (:meth:`_extrapolated_film`).  None where it cannot be (before the third update, or a
+        file without the earlier cycle's split film): the split pass then starts its second
+        half from the restart cycle's own film there.
+        """
+        prior = None if self.restart is None else self.restart.prior
+        if prior is None:
+            return None
+        return self._extrapolated_film(
+            self.solver.split_step - 1, prior.split_film, prior.earlier_split_films
+        )
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)
