@@ -23,7 +23,9 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
   warm start for one update), and from the fourth ``restart_prior_earlier_split_films`` (dim
   ``earlier_update``), the split films of the updates before that, which
   :meth:`~hipwear.simulation.Simulation.split_film` fits (a file without them resumes with the
-  linear prediction for two updates); ``gait_table``: the gait profile used;
+  linear prediction for two updates; the split films' attribute ``step`` names the step they are
+  of, and a file whose split films are of another step, or do not say, resumes without them for
+  one update); ``gait_table``: the gait profile used;
 * attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
   ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
 
@@ -319,17 +321,20 @@ def _prior_vars(prior: PriorCycle | None) -> dict[str, xr.Variable]:
         ),
     }
     split = "h before the split pass's second half"
-    if prior.split_film is not None:
+    if prior.split_film is not None and prior.split_step is not None:
+        # ``step``: the step whose film it is (a split elsewhere does not use it)
         out["restart_prior_split_film"] = xr.Variable(
-            ("theta", "phi"), prior.split_film, {"units": "m", "long_name": doc + split}
+            ("theta", "phi"),
+            prior.split_film,
+            {"units": "m", "long_name": doc + split, "step": np.int64(prior.split_step)},
         )
-    if prior.earlier_split_films:
-        earlier = f"restart state (SI, full precision): {split} in the updates before that, oldest first"
-        out["restart_prior_earlier_split_films"] = xr.Variable(
-            ("earlier_update", "theta", "phi"),
-            np.stack(prior.earlier_split_films),
-            {"units": "m", "long_name": earlier},
-        )
+        if prior.earlier_split_films:
+            earlier = f"restart state (SI, full precision): {split} in the updates before that, oldest first"
+            out["restart_prior_earlier_split_films"] = xr.Variable(
+                ("earlier_update", "theta", "phi"),
+                np.stack(prior.earlier_split_films),
+                {"units": "m", "long_name": earlier, "step": np.int64(prior.split_step)},
+            )
     return out
 
 
@@ -437,11 +442,14 @@ def _append(update: ResultsUpdate, target: Path, tmp: Path) -> bool:
                 or set(nc.variables) != set(update.rows) | set(update.fixed)
             ):
                 return False
+            restart = {name: v for name, v in update.fixed.items() if name.startswith("restart_")}
+            if any(nc.variables[name].shape != v.shape for name, v in restart.items()):
+                return False  # a restart variable changed size (the earlier split films: 1, then 2)
             for name, variable in update.rows.items():
                 nc.variables[name][written:end] = variable.values
-            for name, variable in update.fixed.items():
-                if name.startswith("restart_"):
-                    nc.variables[name][...] = variable.values
+            for name, variable in restart.items():
+                nc.variables[name][...] = variable.values
+                nc.variables[name].setncatts(variable.attrs)
             nc.setncatts(update.attrs)
     except (OSError, RuntimeError, KeyError, IndexError, ValueError) as exc:  # not the file we wrote
         log.warning("%s: cannot append to it (%s); writing it in full", target, exc)
@@ -615,16 +623,23 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
     record = CycleRecord.from_steps(0, sim.solver.times, list(steps))
     prior = None
     if "restart_prior_pressure" in ds:
+        # the split films only where they are of the step this run splits before (files written
+        # before session 36 do not say which: their split was at step 7, now 10)
+        split = ds["restart_prior_split_film"] if "restart_prior_split_film" in ds else None
+        split_step = None if split is None or "step" not in split.attrs else int(split.attrs["step"])
+        if split_step != sim.solver.split_step - 1:
+            split = split_step = None
         prior = PriorCycle(
             pressure=ds["restart_prior_pressure"].values,
             eccentricity_m=ds["restart_prior_eccentricity"].values,
             start_film=ds["restart_prior_start_film"].values,
-            split_film=ds["restart_prior_split_film"].values if "restart_prior_split_film" in ds else None,
+            split_film=None if split is None else split.values,
             earlier_split_films=(
                 tuple(ds["restart_prior_earlier_split_films"].values)
-                if "restart_prior_earlier_split_films" in ds
+                if split is not None and "restart_prior_earlier_split_films" in ds
                 else ()
             ),
+            split_step=split_step,
         )
     restart = RestartState(steps, record, float(ds["restart_cycle_volume"].values), prior)
     history = _history(ds)

@@ -47,7 +47,7 @@ and a resumed run repeats the updates since (:func:`hipwear.results.load_simulat
 equals an uninterrupted run (issue 4, acceptance 5).
 
 Split passes (``RunSettings.split_cycle``, :mod:`hipwear.cycle_split`): from the second update on,
-the first pass of an update is marched in two halves at once, the second (ProSim: steps 7-61)
+the first pass of an update is marched in two halves at once, the second (ProSim: steps 10-61)
 from the film before it predicted by the same extrapolation as the pass's start, and from the
 fifth update on by a least-squares quadratic through the last four updates' films there
 (:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
@@ -230,6 +230,10 @@ class PriorCycle:
         The same film of the (up to ``SPLIT_FIT_FILMS - 2``) updates before this one's, oldest
         first (:meth:`Simulation.split_film` fits the last four); empty in files written before
         session 35.
+    split_step : int or None
+        The step whose film ``split_film`` and ``earlier_split_films`` are; None where not known
+        (files written before session 36, whose split was at step 7: their films are then not
+        used, :meth:`Simulation.split_film`).
     """
 
     pressure: FloatArray = field(repr=False)
@@ -237,6 +241,7 @@ class PriorCycle:
     start_film: FloatArray = field(repr=False)
     split_film: FloatArray | None = field(default=None, repr=False)
     earlier_split_films: tuple[FloatArray, ...] = field(default=(), repr=False)
+    split_step: int | None = None
 
     @classmethod
     def of(
@@ -252,7 +257,7 @@ class PriorCycle:
         (``earlier_split_films``).
         """
         earlier: tuple[FloatArray, ...] = ()
-        if before is not None and before.split_film is not None:
+        if before is not None and before.split_film is not None and before.split_step == split_step:
             earlier = (*before.earlier_split_films, before.split_film)[-(SPLIT_FIT_FILMS - 2) :]
         return cls(
             pressure=np.stack([np.asarray(s.pressure) for s in steps]),
@@ -260,6 +265,7 @@ class PriorCycle:
             start_film=np.array(steps[start_step].film, dtype=float),
             split_film=np.array(steps[split_step].film, dtype=float),
             earlier_split_films=earlier,
+            split_step=split_step,
         )
 
 
@@ -574,15 +580,14 @@ class Simulation:
         :meth:`warm_start` extrapolates the start film, and from the fifth update on (the
         prior's ``earlier_split_films`` known) fitted over the last four updates
         (:meth:`_extrapolated_film`).  None where it cannot be (before the third update, or a
-        file without the earlier cycle's split film): the split pass then starts its second
-        half from the restart cycle's own film there.
+        file without the earlier cycle's split film or with one of another step): the split
+        pass then starts its second half from the restart cycle's own film there.
         """
         prior = None if self.restart is None else self.restart.prior
-        if prior is None:
+        k = self.solver.split_step - 1
+        if prior is None or prior.split_step != k:
             return None
-        return self._extrapolated_film(
-            self.solver.split_step - 1, prior.split_film, prior.earlier_split_films
-        )
+        return self._extrapolated_film(k, prior.split_film, prior.earlier_split_films)
 
     def _cycle_wear(self, rates: list[FloatArray]) -> CycleWear:
         acc = CycleWearAccumulator(self.grid, self.head_grid, self._plans)

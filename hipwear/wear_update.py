@@ -51,6 +51,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse.linalg import LinearOperator, cg
 
+from ._parallel import run_pair
 from .elasticity import ElasticKernel
 from .errors import ConvergenceError, InvalidParameterError
 from .grid import CupGrid, FloatArray
@@ -177,21 +178,30 @@ def implicit_cycle_wear(
     area = cup_grid.node_area[contact]
     dn = float(interval)
     diag = kernel.self_compliance + dn * g[contact]
-    full = np.zeros(cup_grid.shape)
+    g_contact = dn * g[contact]
+    # the four solves (the three rigid shifts, then the wear) are independent: two on each core
+    # (hipwear._parallel; each with its own padded field, the FFTs release the GIL; the same
+    # results on one thread)
+    rhs = [cup_grid.r_hat[c][contact] for c in range(3)] + [dn * explicit[contact]]
+    solved: list[tuple[FloatArray, int] | None] = [None] * len(rhs)
 
-    def apply(x: FloatArray) -> FloatArray:
-        full[contact] = x
-        u = kernel.deformation(full)
-        return np.asarray(u[contact] + dn * g[contact] * x)
+    def solve(which: tuple[int, ...]) -> None:
+        full = np.zeros(cup_grid.shape)
 
-    iterations = 0
-    shifts = []
-    for c in range(3):
-        y, its = _cg(apply, cup_grid.r_hat[c][contact], diag)
-        shifts.append(y)
-        iterations += its
-    y_w, its = _cg(apply, dn * explicit[contact], diag)
-    iterations += its
+        def apply(x: FloatArray) -> FloatArray:
+            full[contact] = x
+            u = kernel.deformation(full)
+            return np.asarray(u[contact] + g_contact * x)
+
+        for i in which:
+            solved[i] = _cg(apply, rhs[i], diag)
+
+    run_pair(solve, ((0, 1),), ((2, 3),))
+    done = [s for s in solved if s is not None]
+    assert len(done) == len(rhs)  # run_pair raised otherwise
+    iterations = sum(its for _, its in done)
+    shifts = [y for y, _ in done[:3]]
+    y_w = done[3][0]
     r_hat = cup_grid.r_hat[:, contact]
     forces = np.array([[float(np.sum(area * r_hat[d] * shifts[c])) for c in range(3)] for d in range(3)])
     target = np.array([float(np.sum(area * r_hat[d] * y_w)) for d in range(3)])

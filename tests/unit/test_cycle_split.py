@@ -44,12 +44,12 @@ def periodic() -> tuple[CycleSolver, CycleResult]:
     return solver, solver.run()
 
 
-def test_the_split_position_is_where_the_load_passes_two_thirds_of_its_peak() -> None:
+def test_the_split_position_is_where_the_load_passes_nine_tenths_of_its_peak() -> None:
     samples = load_profile("prosim").sample(100, "exact")
     load = np.linalg.norm(samples["F"], axis=1)
-    # march from step 62 (the swing): the first step above 2 kN is step 7, 45 positions on
-    assert split_position(load, 62) == 45
-    assert load[6] <= 2000.0 < load[7]
+    # march from step 62 (the swing): the first step above 2.7 kN is step 10, 48 positions on
+    assert split_position(load, 62) == 48
+    assert load[9] <= 2700.0 < load[10]
     assert split_position(np.full(10, 300.0), 3) == 5  # constant load: the middle
     assert split_position(np.r_[np.zeros(9), 1.0], 9) == 1  # never the very first position
 
@@ -99,6 +99,33 @@ def test_from_the_fifth_update_the_split_film_is_fitted_over_the_last_four_and_k
     assert start is not None and len(start.earlier_split_films) == SPLIT_FIT_FILMS - 2
     for a, b in zip(loaded.restart.prior.earlier_split_films, start.earlier_split_films, strict=True):  # type: ignore[union-attr]
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_writer_appends_while_the_earlier_split_films_grow(
+    tmp_path, monkeypatch: pytest.MonkeyPatch, caplog
+) -> None:
+    """``restart_prior_earlier_split_films`` holds one film, then two: the write where it grows is
+    a full one (no warning), the others append, and the last file equals a full write."""
+    import logging
+
+    from hipwear.results import open_results, write_results
+    from hipwear.results_writer import ResultsWriter
+
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "1")
+    sim = _simulation(6)
+    out = tmp_path / "appended.nc"
+    with caplog.at_level(logging.WARNING, logger="hipwear.results"):
+        with ResultsWriter(out, background=False) as writer:
+            for _ in range(6):
+                sim.step()
+                writer.submit(sim)
+    assert not [r for r in caplog.records if "cannot append" in r.getMessage()]
+    write_results(sim, tmp_path / "full.nc")
+    x, y = open_results(tmp_path / "full.nc"), open_results(out)
+    assert y.sizes["earlier_update"] == SPLIT_FIT_FILMS - 2
+    for ds in (x, y):
+        del ds.attrs["written"]
+    assert y.identical(x)
 
 
 def _rerun(solver: CycleSolver, base: CycleResult, halves, split_film=None) -> CycleResult:
@@ -281,6 +308,36 @@ def test_a_prediction_is_kept_in_the_results_file(tmp_path, monkeypatch: pytest.
     assert film is not None
     np.testing.assert_array_equal(loaded.split_film(), film)
     assert replace(sim.restart.prior, split_film=None).split_film is None
+
+
+def test_split_films_of_another_step_are_not_used_after_a_resume(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file keeps the step its split films are of; a file of another split (or one that does not
+    say, written before session 36 with the split at step 7) resumes without them: the second
+    half then starts from the restart cycle's own film (``split_film()`` None for one update)."""
+    import xarray as xr
+
+    from hipwear.results import load_simulation, write_results
+
+    monkeypatch.setenv("HIPWEAR_PROCESSES", "1")
+    sim = _simulation(3)
+    sim.run()
+    path = tmp_path / "r.nc"
+    write_results(sim, path)
+    k = sim.solver.split_step - 1
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert int(ds["restart_prior_split_film"].attrs["step"]) == k
+        moved = ds.load()
+    for attrs in ({"step": k - 3}, {}):  # another step; no step (an older file)
+        moved["restart_prior_split_film"].attrs = attrs
+        other = tmp_path / "other.nc"
+        moved.to_netcdf(other, engine="h5netcdf")
+        loaded = load_simulation(other, cycles=400_000)
+        prior = loaded.restart.prior  # type: ignore[union-attr]
+        assert prior is not None and prior.split_film is None and prior.split_step is None
+        assert loaded.split_film() is None
+        np.testing.assert_array_equal(prior.start_film, sim.restart.prior.start_film)  # type: ignore[union-attr]
 
 
 def test_a_worker_that_cannot_start_is_a_named_error(monkeypatch: pytest.MonkeyPatch) -> None:

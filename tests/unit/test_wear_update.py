@@ -152,3 +152,18 @@ def test_rounding_level_pressures_at_the_contact_edge_do_not_change_the_update(c
     np.testing.assert_allclose(moved[1], base[1], rtol=0, atol=1e-12 * float(np.abs(base[1]).max()))
     assert moved[2].nodes == base[2].nodes
     assert moved[2].volume_ratio == pytest.approx(base[2].volume_ratio, rel=1e-12)
+
+
+def test_the_solves_on_two_threads_give_the_one_thread_results_bit_for_bit(
+    cycle: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The four conjugate-gradient solves run two per core (hipwear._parallel.run_pair); each has
+    its own padded field, so ``HIPWEAR_THREADS=1`` (all four here, in turn) gives the same bits."""
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    cup_2, head_2, corr_2 = _update(cycle, 1_000_000)
+    monkeypatch.setenv("HIPWEAR_THREADS", "1")
+    cup_1, head_1, corr_1 = _update(cycle, 1_000_000)
+    assert corr_2.iterations == corr_1.iterations > 4
+    assert np.array_equal(corr_2.pressure_change, corr_1.pressure_change)
+    assert np.array_equal(cup_2, cup_1)
+    assert np.array_equal(head_2, head_1)
