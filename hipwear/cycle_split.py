@@ -3,7 +3,7 @@
 A late wear update's cycle is one pass of ``n_steps`` backward-Euler steps, each a Newton solve
 warm-started from the same step of the previous update's periodic cycle (:mod:`hipwear.transient`).
 The march is sequential only through the film each step hands the next (the squeeze term's
-H^{n-1}; nothing else is carried).  So the pass is split where the load nears its first stance
+H^{n-1}; nothing else is carried).  So the pass is split where the load begins its stance
 peak (:func:`split_position`), and the steps after that are solved, beside the first half,
 from a *predicted* film of the step before them, the way the pass itself starts from a predicted
 film (:meth:`hipwear.Simulation.warm_start` extrapolates it over the last two updates;
@@ -149,13 +149,13 @@ class LocalHalves:
 
 # the second half begins at the first step (in march order) whose load exceeds this fraction of
 # the peak: up to there the film is predicted well (module docstring)
-SPLIT_LOAD_FRACTION = 0.9
+SPLIT_LOAD_FRACTION = 2.0 / 3.0
 
 
 def split_position(load_magnitude: Any, start: int) -> int:
     """Return the march position at which a pass begun at step ``start`` is split in two.
 
-    The position of the first step whose load exceeds ``SPLIT_LOAD_FRACTION`` (0.9) of the
+    The position of the first step whose load exceeds ``SPLIT_LOAD_FRACTION`` (2/3) of the
     peak, between 1 and ``n_steps - 1`` (the middle for a constant load).  It depends only on
     the gait profile, so a resumed run splits where the uninterrupted one did.
 
@@ -164,14 +164,14 @@ def split_position(load_magnitude: Any, start: int) -> int:
     updates 29-80: within the 1 % tolerance at every update for the swing steps 62-99 and the
     stance steps 0-6 (median defect 0.1-0.3 %), at 81 % and 58 % of them for steps 8 and 9
     and hardly ever for steps 10-55 (median 2-10 %: around the load peaks the outlet side lobes
-    move and touch the floor); updates 4-28: at 40-64 % of them for steps 0-6.  The fit over
-    four updates (:func:`split_film_weights`, session 35; a full 65-node run, its last 120
-    updates) is within it at 100, 100, 98 and 91 % of them for steps 7-10, 49 % for step 11.
-    ProSim's load passes 0.9 of its 3 kN peak at step 10: the second half is steps 10-61 (52
-    steps; session 36, from 2/3 at step 7: the worker's stance steps cost about twice the main
-    process's swing steps at 129 nodes, and its first steps after a lineage start build their
-    preconditioners afresh, so a later split balances the halves better: eight late 129-node
-    updates, three alternating pairs, 2.81 against 3.11 s per update).
+    move and touch the floor); updates 4-28: at 40-64 % of them for steps 0-6.  ProSim's load
+    passes 2/3 of its 3 kN peak at step 7: the second half is steps 7-61 (55 steps).  Later
+    splits balance the halves better (the stance steps cost about twice the swing's at 129
+    nodes) and were faster in late updates resumed at 15.6 MC, but not over a full run, where
+    their films fail the prediction more often (session 36, full fresh 129-node runs in process,
+    one after the other: 669.9 s from step 7, 668.7 s from step 10, where the load passes 0.9 of
+    its peak, with 11 and 26 of 149 splits failed; from the mid-stance valley, step 31, 665.6 s
+    with 82 failed, on a spell in which a run from step 10 took 526.0 s; docs/performance-log.md).
     """
     load = np.asarray(load_magnitude, dtype=float)
     n = load.size

@@ -24,8 +24,9 @@ Layout (schema version :data:`SCHEMA_VERSION`; units in each variable's ``units`
   ``earlier_update``), the split films of the updates before that, which
   :meth:`~hipwear.simulation.Simulation.split_film` fits (a file without them resumes with the
   linear prediction for two updates; the split films' attribute ``step`` names the step they are
-  of, and a file whose split films are of another step, or do not say, resumes without them for
-  one update); ``gait_table``: the gait profile used;
+  of, and a file whose split films are of another step resumes without them for one update;
+  without the attribute, files before session 36, they are taken as of the split's own step);
+  ``gait_table``: the gait profile used;
 * attributes: ``schema_version``, ``hipwear_version``, the parameter sets as JSON (``params``,
   ``wear_law``, ``settings``), ``gait_name``, ``complete``, ``seconds``.
 
@@ -624,10 +625,11 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
     prior = None
     if "restart_prior_pressure" in ds:
         # the split films only where they are of the step this run splits before (files written
-        # before session 36 do not say which: their split was at step 7, now 10)
+        # before session 36 do not say which: theirs is the step before the split of the same rule)
+        here = sim.solver.split_step - 1
         split = ds["restart_prior_split_film"] if "restart_prior_split_film" in ds else None
-        split_step = None if split is None or "step" not in split.attrs else int(split.attrs["step"])
-        if split_step != sim.solver.split_step - 1:
+        split_step = None if split is None else int(split.attrs.get("step", here))
+        if split_step != here:
             split = split_step = None
         prior = PriorCycle(
             pressure=ds["restart_prior_pressure"].values,

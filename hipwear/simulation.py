@@ -47,7 +47,7 @@ and a resumed run repeats the updates since (:func:`hipwear.results.load_simulat
 equals an uninterrupted run (issue 4, acceptance 5).
 
 Split passes (``RunSettings.split_cycle``, :mod:`hipwear.cycle_split`): from the second update on,
-the first pass of an update is marched in two halves at once, the second (ProSim: steps 10-61)
+the first pass of an update is marched in two halves at once, the second (ProSim: steps 7-61)
 from the film before it predicted by the same extrapolation as the pass's start, and from the
 fifth update on by a least-squares quadratic through the last four updates' films there
 (:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
@@ -231,9 +231,8 @@ class PriorCycle:
         first (:meth:`Simulation.split_film` fits the last four); empty in files written before
         session 35.
     split_step : int or None
-        The step whose film ``split_film`` and ``earlier_split_films`` are; None where not known
-        (files written before session 36, whose split was at step 7: their films are then not
-        used, :meth:`Simulation.split_film`).
+        The step whose film ``split_film`` and ``earlier_split_films`` are (a split elsewhere does
+        not use them, :meth:`Simulation.split_film`); None without a split film.
     """
 
     pressure: FloatArray = field(repr=False)

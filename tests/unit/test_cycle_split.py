@@ -44,12 +44,12 @@ def periodic() -> tuple[CycleSolver, CycleResult]:
     return solver, solver.run()
 
 
-def test_the_split_position_is_where_the_load_passes_nine_tenths_of_its_peak() -> None:
+def test_the_split_position_is_where_the_load_passes_two_thirds_of_its_peak() -> None:
     samples = load_profile("prosim").sample(100, "exact")
     load = np.linalg.norm(samples["F"], axis=1)
-    # march from step 62 (the swing): the first step above 2.7 kN is step 10, 48 positions on
-    assert split_position(load, 62) == 48
-    assert load[9] <= 2700.0 < load[10]
+    # march from step 62 (the swing): the first step above 2 kN is step 7, 45 positions on
+    assert split_position(load, 62) == 45
+    assert load[6] <= 2000.0 < load[7]
     assert split_position(np.full(10, 300.0), 3) == 5  # constant load: the middle
     assert split_position(np.r_[np.zeros(9), 1.0], 9) == 1  # never the very first position
 
@@ -313,9 +313,9 @@ def test_a_prediction_is_kept_in_the_results_file(tmp_path, monkeypatch: pytest.
 def test_split_films_of_another_step_are_not_used_after_a_resume(
     tmp_path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A file keeps the step its split films are of; a file of another split (or one that does not
-    say, written before session 36 with the split at step 7) resumes without them: the second
-    half then starts from the restart cycle's own film (``split_film()`` None for one update)."""
+    """A file keeps the step its split films are of; a file of another split resumes without them
+    (the second half then starts from the restart cycle's own film: ``split_film()`` None for one
+    update); one that does not say (written before session 36) is taken as of the split's step."""
     import xarray as xr
 
     from hipwear.results import load_simulation, write_results
@@ -329,15 +329,20 @@ def test_split_films_of_another_step_are_not_used_after_a_resume(
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         assert int(ds["restart_prior_split_film"].attrs["step"]) == k
         moved = ds.load()
-    for attrs in ({"step": k - 3}, {}):  # another step; no step (an older file)
+    for attrs, kept in (({"step": k - 3}, False), ({}, True)):  # another step; no step (older file)
         moved["restart_prior_split_film"].attrs = attrs
         other = tmp_path / "other.nc"
         moved.to_netcdf(other, engine="h5netcdf")
         loaded = load_simulation(other, cycles=400_000)
         prior = loaded.restart.prior  # type: ignore[union-attr]
-        assert prior is not None and prior.split_film is None and prior.split_step is None
-        assert loaded.split_film() is None
+        assert prior is not None
         np.testing.assert_array_equal(prior.start_film, sim.restart.prior.start_film)  # type: ignore[union-attr]
+        if kept:
+            assert prior.split_step == k
+            np.testing.assert_array_equal(loaded.split_film(), sim.split_film())  # type: ignore[arg-type]
+        else:
+            assert prior.split_film is None and prior.split_step is None
+            assert loaded.split_film() is None
 
 
 def test_a_worker_that_cannot_start_is_a_named_error(monkeypatch: pytest.MonkeyPatch) -> None:
