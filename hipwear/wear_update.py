@@ -177,8 +177,8 @@ def implicit_cycle_wear(
     contact = g > 0.0
     area = cup_grid.node_area[contact]
     dn = float(interval)
-    diag = kernel.self_compliance + dn * g[contact]
     g_contact = dn * g[contact]
+    diag = kernel.self_compliance + g_contact
     # the four solves (the three rigid shifts, then the wear) are independent: two on each core
     # (hipwear._parallel; each with its own padded field, the FFTs release the GIL; the same
     # results on one thread)
