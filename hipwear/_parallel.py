@@ -79,11 +79,18 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
+def _mark_helper() -> None:
+    """Mark the helper thread: it runs the pairs of its own work itself, never waiting on its own queue."""
+    _LOCAL.single = True
+
+
 def _pool() -> ThreadPoolExecutor:
     global _POOL
     with _LOCK:
         if _POOL is None:
-            _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hipwear-smoother")
+            _POOL = ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix="hipwear-smoother", initializer=_mark_helper
+            )
         return _POOL
 
 
@@ -102,6 +109,12 @@ def run_pair(func: Callable[..., Any], first: tuple[Any, ...], second: tuple[Any
 
     The two calls must not touch the same array elements (the caller's split guarantees it); an
     exception in either is raised here once both have finished.
+
+    Pairs inside the pair (a call that itself splits its work, e.g. a deformation FFT from 257
+    nodes inside one of the implicit wear update's solves) run on the thread that meets them,
+    the halves one after the other (the same bits): the helper thread never waits for work queued
+    behind its own (session 36's implicit update hung there at 257 nodes), and this thread's half
+    does not queue behind the helper's.
     """
     if thread_count() < 2:
         func(*first)
@@ -109,7 +122,8 @@ def run_pair(func: Callable[..., Any], first: tuple[Any, ...], second: tuple[Any
         return
     future = _pool().submit(func, *first)
     try:
-        func(*second)
+        with single_thread():
+            func(*second)
     finally:
         future.result()
 

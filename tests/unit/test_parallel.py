@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
+from typing import Any
 
 import numpy as np
 import pytest
@@ -77,6 +79,43 @@ def test_run_pair_runs_both_calls_and_raises_their_errors(monkeypatch: pytest.Mo
     with pytest.raises(ValueError, match="negative"):
         run_pair(put, (1, -1.0), (2, 5.0))
     assert out[2] == 5.0  # the other call still ran
+
+
+def _finishes(target: Any, timeout: float = 60.0) -> bool:
+    """Run ``target`` on a daemon thread; whether it returned within ``timeout`` s (a hang fails)."""
+    done = threading.Event()
+
+    def run() -> None:
+        target()
+        done.set()
+
+    threading.Thread(target=run, daemon=True).start()
+    return done.wait(timeout)
+
+
+def test_a_pair_inside_a_pair_runs_without_waiting_on_the_busy_helper(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A call that splits its own work inside either half of a pair (the implicit wear update's
+    solves, each with deformation FFTs in halves from 257 nodes) finishes, with every element
+    written: the helper runs the pairs of its own half itself (it hung waiting on its own queue)."""
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    out = np.zeros(8)
+    names: list[str] = []
+
+    def put(k: int, value: float) -> None:
+        names.append(threading.current_thread().name)
+        out[k] = value
+
+    def outer(base: int) -> None:
+        run_pair(put, (base, base + 1.0), (base + 1, base + 2.0))
+        start(put, base + 2, base + 3.0).result()
+        start_shared([lambda: put(base + 3, base + 4.0)], None).result()
+
+    assert _finishes(lambda: run_pair(outer, (0,), (4,)))
+    assert out.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
+    # the helper's half stayed on the helper, the caller's half on the caller
+    assert sum(name.startswith("hipwear-smoother") for name in names) == 4
 
 
 def test_two_threads_give_the_one_thread_cycle_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:

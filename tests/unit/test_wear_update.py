@@ -167,3 +167,28 @@ def test_the_solves_on_two_threads_give_the_one_thread_results_bit_for_bit(
     assert np.array_equal(corr_2.pressure_change, corr_1.pressure_change)
     assert np.array_equal(cup_2, cup_1)
     assert np.array_equal(head_2, head_1)
+
+
+def test_the_solves_finish_with_the_deformation_in_halves(
+    cycle: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """From 257 nodes each deformation FFT is itself split in halves (hipwear._parallel.run_pair)
+    inside the solves' pairs: session 36's code hung there at the first update of every 257-node
+    run.  With the split lowered to this grid, the update finishes with the one-thread bits."""
+    import threading
+
+    from hipwear import elasticity
+
+    monkeypatch.setattr(elasticity, "_SPLIT_FFT_FROM", cycle["grid"].n)
+    monkeypatch.setenv("HIPWEAR_THREADS", "2")
+    results: list[Any] = []
+    worker = threading.Thread(target=lambda: results.append(_update(cycle, 1_000_000)), daemon=True)
+    worker.start()
+    worker.join(120.0)
+    assert not worker.is_alive(), "the implicit update hung with the deformation in halves"
+    monkeypatch.setenv("HIPWEAR_THREADS", "1")
+    cup_1, head_1, corr_1 = _update(cycle, 1_000_000)
+    cup_2, head_2, corr_2 = results[0]
+    assert np.array_equal(corr_2.pressure_change, corr_1.pressure_change)
+    assert np.array_equal(cup_2, cup_1)
+    assert np.array_equal(head_2, head_1)
