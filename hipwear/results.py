@@ -656,7 +656,7 @@ def load_simulation(path: str | Path, cycles: int | None = None) -> Simulation:
         restart,
         history[start - 1].seconds,
     )
-    sim.file_history = history
+    sim.file_history = [*sim.history, *(sim.kept(snapshot) for snapshot in history[start:])]
     if start < len(history):
         log.info(
             "%s: resuming after update %d, the start of its preconditioner lineage; updates %d-%d are "

@@ -51,9 +51,11 @@ the first pass of an update is marched in two halves at once, the second (ProSim
 from the film before it predicted by the same extrapolation as the pass's start, and from the
 fifth update on by a least-squares quadratic through the last four updates' films there
 (:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
-by more than the periodicity tolerance, the second half is solved again from it.  Up to 129
-nodes the second half runs in a worker process on the other core (:mod:`hipwear.cycle_worker`;
-:meth:`Simulation.close` ends it); the results do not depend on where it runs.
+by more than the periodicity tolerance, the second half is solved again from it.  Up to 257
+nodes (``SPLIT_AUTO_GRID_LIMIT``; 129 before session 37) the second half runs in a worker process
+on the other core (:mod:`hipwear.cycle_worker`; :meth:`Simulation.close` ends it); the results do
+not depend on where it runs.  Above 129 nodes the snapshots' maps are kept in a temporary file
+(:meth:`Simulation.kept`, :mod:`hipwear.map_spill`), which makes room for the worker there.
 
 With the explicit scheme the wear of the update from N to N + DN is thus the wear of the
 periodic cycle at the geometry of N; ``Snapshot.cycle_wear`` is that cycle's wear either way.
@@ -90,6 +92,7 @@ from .ehl import MEMORY_GRID_LIMIT, SteadyResult, admissible_pressure
 from .errors import ConvergenceError, InvalidParameterError, SimulationError
 from .gait import GaitProfile, load_profile
 from .grid import CupGrid, FloatArray, set_frozen
+from .map_spill import MapSpill
 from .params import HipParams
 from .transient import CycleSolver
 from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_mobility, wear_rate
@@ -105,6 +108,9 @@ log = logging.getLogger(__name__)
 
 M3_TO_MM3 = 1e9
 PER_MC = 1e6
+# ``RunSettings.split_cycle = "auto"`` splits the passes up to this many nodes (the two processes'
+# memory at 257 nodes: see RunSettings.split_cycle)
+SPLIT_AUTO_GRID_LIMIT = 257
 
 
 @dataclass(frozen=True)
@@ -133,6 +139,10 @@ class CycleWear:
 @dataclass(frozen=True)
 class Snapshot:
     """State after one geometry update (immutable; arrays read-only), SI units.
+
+    In :attr:`Simulation.history` above 129 nodes its maps (and those of its ``cycle`` and
+    ``cycle_wear``) are read-only :class:`numpy.memmap` arrays of a temporary file
+    (:meth:`Simulation.kept`): ndarrays with the same values.
 
     Attributes
     ----------
@@ -365,7 +375,7 @@ class Simulation:
         self._wear_gap = WearGap(self.state, self.profile, self._plans)
         self.solver.gap = self._wear_gap
         split = self.settings.split_cycle
-        if split == "on" or (split == "auto" and grid.n <= MEMORY_GRID_LIMIT):
+        if split == "on" or (split == "auto" and grid.n <= SPLIT_AUTO_GRID_LIMIT):
             self.solver.halves = half_solver(self.solver, self._depths, budget)
         samples = self.profile.sample(self.settings.steps, self.settings.kinematics)
         self._rotations: FloatArray = samples["Q"]
@@ -376,6 +386,9 @@ class Simulation:
             np.stack([sliding_speed(grid, w) for w in self._omegas]) if grid.n <= MEMORY_GRID_LIMIT else None
         )
         self.history: list[Snapshot] = []
+        # above 129 nodes the snapshots' maps live in a temporary file (hipwear.map_spill: 0.63 GB
+        # after 150 updates at 257 nodes, read only by a full results write)
+        self._spill = MapSpill() if grid.n > MEMORY_GRID_LIMIT else None
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
         # the state the current preconditioner lineage started from, and its updates so far
@@ -708,8 +721,32 @@ class Simulation:
             cycles_solved=solved,
             seconds=seconds,
         )
+        snapshot = self.kept(snapshot)
         self.history.append(snapshot)
         return snapshot
+
+    def kept(self, snapshot: Snapshot) -> Snapshot:
+        """Return ``snapshot`` as this simulation keeps it in :attr:`history` (the same values).
+
+        Above 129 nodes its six maps are read-only memory maps of a temporary file
+        (:class:`hipwear.map_spill.MapSpill`), so 150 updates' maps (0.63 GB at 257 nodes) are not
+        the process's memory; up to 129 nodes the snapshot itself.
+        """
+        spill = self._spill
+        if spill is None:
+            return snapshot
+        record, wear = snapshot.cycle, snapshot.cycle_wear
+        return replace(
+            snapshot,
+            wear_depth_cup=spill.keep(snapshot.wear_depth_cup),
+            wear_depth_head=spill.keep(snapshot.wear_depth_head),
+            cycle=replace(
+                record,
+                mean_pressure_pa=spill.keep(record.mean_pressure_pa),
+                mean_film_m=spill.keep(record.mean_film_m),
+            ),
+            cycle_wear=replace(wear, cup=spill.keep(wear.cup), head=spill.keep(wear.head)),
+        )
 
     def _continues_lineage(self) -> bool:
         """Whether the next update keeps the preconditioners of the last (module docstring).
@@ -777,7 +814,7 @@ class Simulation:
         """
         cycles = history[-1].cycles if history else 0
         self.state = WearState(self.grid, self.head_grid, np.array(cup_depth), np.array(head_depth), cycles)
-        self.history = list(history)
+        self.history = [self.kept(snapshot) for snapshot in history]
         self.restart = restart
         self._cycle_volume = restart.cycle_volume_m3
         self._wear_gap.state = self.state

@@ -163,9 +163,10 @@ class RunSettings(ParamsBase):
         objects=["auto", "on", "off"],
         doc="Solve the second half of each update's first pass from a predicted state beside the "
         "first half (hipwear.cycle_split; in a second process from 65 nodes on a machine with 2+ "
-        "cores, the results the same either way); off: one sequential march; auto: on up to 129 "
-        "nodes, off above (the second process's memory: 257 nodes, three late updates, 2.14 GB "
-        "summed against 1.67 GB, session 34).",
+        "cores, the results the same either way); off: one sequential march; auto: on up to 257 "
+        "nodes, off above (since session 37, when the history's maps went to a temporary file: "
+        "257 nodes, three late updates resumed at 15 MC, the two processes 1.53 GB summed and "
+        "26-32 % less time; 513 nodes not measured).",
     )
     preconditioner_lineage = param.Integer(
         8,

@@ -626,12 +626,14 @@ def test_the_wear_gap_is_sampled_once_per_step_time_and_update() -> None:
 
 
 def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_are_the_same(
-    monkeypatch: pytest.MonkeyPatch,
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     """Above ``MEMORY_GRID_LIMIT`` (257 nodes) the simulation keeps neither the sliding speeds of
     the steps nor the sampled wear gaps (53 MB each at 257 nodes, session 34) and computes them
-    when needed: the same arithmetic, so the same volumes and maps to the bit (33 nodes with
-    the limit lowered to 17; the cycle unsplit in both, as above the limit)."""
+    when needed, and its snapshots' maps are memory maps of a temporary file
+    (hipwear.map_spill): the same arithmetic, so the same volumes, maps and results file to the
+    bit, and a resumed run keeps the file's maps there too (33 nodes with the limit lowered to
+    17; the cycle unsplit in both, as above the limit)."""
 
     def run() -> Simulation:
         sim = _simulation(2, split_cycle="off")
@@ -649,7 +651,31 @@ def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_ar
     t = float(lean.solver.times[3])
     assert gap(t) is not gap(t)  # sampled anew at every call
     np.testing.assert_array_equal(gap(t), kept.solver.gap(t))  # type: ignore[misc]
+
+    def maps(snapshot: Snapshot) -> list[np.ndarray]:
+        record, wear = snapshot.cycle, snapshot.cycle_wear
+        return [
+            snapshot.wear_depth_cup,
+            snapshot.wear_depth_head,
+            record.mean_pressure_pa,
+            record.mean_film_m,
+            wear.cup,
+            wear.head,
+        ]
+
     for a, b in zip(kept.history, lean.history, strict=True):
         assert (a.volume_cup_m3, a.volume_head_m3) == (b.volume_cup_m3, b.volume_head_m3)
-        np.testing.assert_array_equal(a.wear_depth_cup, b.wear_depth_cup)
-        np.testing.assert_array_equal(a.wear_depth_head, b.wear_depth_head)
+        for x, y in zip(maps(a), maps(b), strict=True):
+            assert not isinstance(x, np.memmap)
+            assert isinstance(y, np.memmap) and not y.flags.writeable
+            np.testing.assert_array_equal(x, y)
+    for sim, name in ((kept, "kept.nc"), (lean, "lean.nc")):
+        write_results(sim, tmp_path / name)
+    assert_same_results(open_results(tmp_path / "kept.nc"), open_results(tmp_path / "lean.nc"), rtol=0.0)
+    resumed = load_simulation(tmp_path / "lean.nc")
+    assert resumed.file_history and all(
+        isinstance(m, np.memmap) for snapshot in resumed.file_history for m in maps(snapshot)
+    )
+    for a, b in zip(kept.history, resumed.file_history, strict=True):
+        for x, y in zip(maps(a)[:4], maps(b)[:4], strict=True):  # the file's maps (um / nm, back to SI)
+            np.testing.assert_allclose(y, x, rtol=1e-15, atol=0.0)
