@@ -10,15 +10,21 @@ rows; a full write, the first one and where the restart state changed shape, rea
 :class:`MapSpill` writes such an array to an unlinked temporary file (``tempfile``'s directory,
 ``TMPDIR``) with an ordinary write, so its pages are the operating system's file cache, not the
 process's memory, and returns a read-only :class:`numpy.memmap` of it: the same values, shape
-and dtype, bit for bit; reading it maps the pages in (a full results write reads them all).  The
-file disappears with the last map of it (also after a SIGKILL: it has no name).
+and dtype, bit for bit.  Reading a map brings its pages into the process's resident set, and they
+stay there (each update's results write reads the new update's maps: 2.6 MB per update at 257
+nodes, 88 MB after 33 updates of session 37's fresh run); :meth:`MapSpill.release` hands them
+back (``madvise(MADV_DONTNEED)`` on each map: for a file mapping the next read faults them in
+again from the file cache, with the same values).  The file disappears with the last map of it
+(also after a SIGKILL: it has no name).
 :class:`hipwear.Simulation` keeps its snapshots' maps there above
 :data:`hipwear.ehl.MEMORY_GRID_LIMIT` (129) nodes.
 """
 
 from __future__ import annotations
 
+import mmap
 import tempfile
+import weakref
 from typing import Any
 
 import numpy as np
@@ -40,6 +46,7 @@ class MapSpill:
     def __init__(self, directory: str | None = None) -> None:
         self._file: Any = tempfile.TemporaryFile(dir=directory)
         self.nbytes = 0  # bytes written so far
+        self._maps: list[weakref.ref[np.memmap]] = []  # what release() hands back
 
     def keep(self, array: Any) -> FloatArray:
         """Return a read-only memory map of a copy of ``array`` in the file (the same bits).
@@ -57,7 +64,28 @@ class MapSpill:
         kept = np.memmap(self._file, dtype=values.dtype, mode="r", offset=offset, shape=values.shape)
         kept.setflags(write=False)
         kept._hipwear_spill = self  # type: ignore[attr-defined]
+        self._maps.append(weakref.ref(kept))
         return kept
+
+    def release(self) -> int:
+        """Hand the pages read from the maps back to the file cache; return the maps released.
+
+        The maps stay valid (a later read faults the pages in again).  Maps no longer referenced
+        are forgotten.  Without ``madvise`` (not Linux) nothing is released.
+        """
+        advice = getattr(mmap, "MADV_DONTNEED", None)
+        alive = [ref for ref in self._maps if ref() is not None]
+        self._maps = alive
+        if advice is None:
+            return 0
+        released = 0
+        for ref in alive:
+            kept = ref()
+            region = getattr(kept, "_mmap", None)
+            if region is not None:
+                region.madvise(advice)
+                released += 1
+        return released
 
     def holds(self, array: Any) -> bool:
         """Whether ``array`` is one of this file's maps."""

@@ -649,6 +649,8 @@ class Simulation:
                 f"the simulation is finished: {self.cycles:g} of {self.settings.cycles:g} cycles done"
             )
         t0 = time.perf_counter()
+        if self._spill is not None:
+            self._spill.release()  # the maps read since the last update (the results write's)
         prepare = getattr(self.solver.halves, "prepare", None)
         if (
             prepare is not None
