@@ -298,6 +298,15 @@ class LineageStart:
     head_depth: FloatArray = field(repr=False)
 
 
+def _map_spill() -> MapSpill | None:
+    """Return the temporary file of the history's maps, or None (kept in memory) if none can be made."""
+    try:
+        return MapSpill()
+    except OSError as exc:
+        log.warning("no temporary file for the history's maps (%s): they are kept in memory", exc)
+        return None
+
+
 def _copy_law(wear: WearLaw | None) -> WearLaw:
     return WearLaw() if wear is None else WearLaw.from_dict(wear.to_dict())
 
@@ -388,7 +397,7 @@ class Simulation:
         self.history: list[Snapshot] = []
         # above 129 nodes the snapshots' maps live in a temporary file (hipwear.map_spill: 0.63 GB
         # after 150 updates at 257 nodes, read only by a full results write)
-        self._spill = MapSpill() if grid.n > MEMORY_GRID_LIMIT else None
+        self._spill = _map_spill() if grid.n > MEMORY_GRID_LIMIT else None
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
         # the state the current preconditioner lineage started from, and its updates so far
@@ -738,17 +747,22 @@ class Simulation:
         if spill is None:
             return snapshot
         record, wear = snapshot.cycle, snapshot.cycle_wear
-        return replace(
-            snapshot,
-            wear_depth_cup=spill.keep(snapshot.wear_depth_cup),
-            wear_depth_head=spill.keep(snapshot.wear_depth_head),
-            cycle=replace(
-                record,
-                mean_pressure_pa=spill.keep(record.mean_pressure_pa),
-                mean_film_m=spill.keep(record.mean_film_m),
-            ),
-            cycle_wear=replace(wear, cup=spill.keep(wear.cup), head=spill.keep(wear.head)),
-        )
+        try:
+            return replace(
+                snapshot,
+                wear_depth_cup=spill.keep(snapshot.wear_depth_cup),
+                wear_depth_head=spill.keep(snapshot.wear_depth_head),
+                cycle=replace(
+                    record,
+                    mean_pressure_pa=spill.keep(record.mean_pressure_pa),
+                    mean_film_m=spill.keep(record.mean_film_m),
+                ),
+                cycle_wear=replace(wear, cup=spill.keep(wear.cup), head=spill.keep(wear.head)),
+            )
+        except OSError as exc:  # e.g. the disk of TMPDIR full: the maps stay in memory from now on
+            log.warning("the history's maps stay in memory from update %d on (%s)", snapshot.index, exc)
+            self._spill = None
+            return snapshot
 
     def _continues_lineage(self) -> bool:
         """Whether the next update keeps the preconditioners of the last (module docstring).

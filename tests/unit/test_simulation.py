@@ -625,6 +625,40 @@ def test_the_wear_gap_is_sampled_once_per_step_time_and_update() -> None:
     assert float(np.max(after - first)) > 0.0  # the second update deepened the scar
 
 
+def test_a_full_disk_for_the_history_maps_keeps_them_in_memory_and_the_run_goes_on(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Where the temporary file cannot take an update's maps (a full disk) the run goes on with
+    them in memory, with one warning (33 nodes, the limit lowered to 17); without a file at all
+    likewise."""
+    from hipwear.map_spill import MapSpill
+
+    monkeypatch.setattr("hipwear.simulation.MEMORY_GRID_LIMIT", 17)
+    monkeypatch.setattr("hipwear.cycle_worker.MEMORY_GRID_LIMIT", 17)
+    keep = MapSpill.keep
+    calls = [0]
+
+    def keep_until_full(self: MapSpill, array: np.ndarray) -> np.ndarray:
+        calls[0] += 1
+        if calls[0] > 6:  # the second update's first map
+            raise OSError(28, "No space left on device")
+        return keep(self, array)
+
+    monkeypatch.setattr(MapSpill, "keep", keep_until_full)
+    sim = _simulation(2, split_cycle="off")
+    with caplog.at_level("WARNING", logger="hipwear.simulation"):
+        sim.run()
+    first, second = sim.history
+    assert isinstance(first.wear_depth_cup, np.memmap) and not isinstance(second.wear_depth_cup, np.memmap)
+    assert sum("stay in memory from update 2" in r.getMessage() for r in caplog.records) == 1
+
+    def no_file(*args: object, **kwargs: object) -> None:
+        raise OSError(13, "Permission denied")
+
+    monkeypatch.setattr("hipwear.map_spill.tempfile.TemporaryFile", no_file)
+    assert _simulation(2, split_cycle="off")._spill is None
+
+
 def test_above_the_memory_grid_limit_nothing_per_step_is_kept_and_the_results_are_the_same(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
