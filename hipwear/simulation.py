@@ -396,7 +396,7 @@ class Simulation:
         )
         self.history: list[Snapshot] = []
         # above 129 nodes the snapshots' maps live in a temporary file (hipwear.map_spill: 0.63 GB
-        # after 150 updates at 257 nodes, read only by a full results write)
+        # after 150 updates at 257 nodes; each results write reads the new update's, a full one all)
         self._spill = _map_spill() if grid.n > MEMORY_GRID_LIMIT else None
         self.restart: RestartState | None = None
         self.seconds_before = 0.0  # wall time of earlier sessions (resumed runs)
