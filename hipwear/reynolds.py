@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._kernels import reynolds as kern
-from ._parallel import run_pair
+from ._parallel import run_pair, thread_count
 from ._sparse import csr
 from .grid import CupGrid, FloatArray
 
@@ -214,21 +214,62 @@ class ReynoldsOperator:
 
         An entry of row position r and flat column c becomes (``positions[r]``, ``to_red[c]``);
         columns with ``to_red[c] < 0`` (boundary nodes, P = 0) are dropped.  The same entries, in
-        the same order, as mapping :meth:`jacobian_parts`'s triplets with NumPy (one compiled
-        pass instead of five array passes per linearisation, :meth:`hipwear.newton.NewtonSolver.linearise`).
+        the same order, as mapping :meth:`jacobian_parts`'s triplets with NumPy, computed and
+        written in one compiled pass (:func:`hipwear._kernels.reynolds.jacobian_reduced_rows`; no
+        triplet arrays) per linearisation (:meth:`hipwear.newton.NewtonSolver.linearise`).  From
+        ``_SPLIT_TRIPLETS_FROM`` rows, with two threads, the rows in two halves on the two cores.
         """
-        halves = self._triplet_halves(pressure, film, rows)
-        size = sum(part[0].size for _, part in halves)
-        rows_red = np.empty(size, dtype=np.int64)
-        cols_red = np.empty(size, dtype=np.int64)
-        vals = np.empty(size)
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        _check_interior_rows(rows, film.shape)
         to_red = np.ascontiguousarray(to_red, dtype=np.int64)
         positions = np.ascontiguousarray(positions, dtype=np.int64)
-        k = 0
-        for offset, (pr, pc, pv, *_) in halves:
-            k = kern.reduce_triplets(pr, pc, pv, offset, to_red, positions, rows_red, cols_red, vals, k)
-        d_h = self._film_jacobian(halves, rows.size, film.size)
-        return (rows_red[:k], cols_red[:k], vals[:k]), d_h
+        n_rows = rows.size
+        size_p, size_h = kern.triplet_capacity(n_rows)
+        small = max(film.size, size_h) < np.iinfo(np.int32).max  # scipy keeps int32 indices then
+        index = np.int32 if small else np.int64
+        counts = np.zeros(n_rows + 1, dtype=index)
+        p_row, p_col, p_val = np.empty(size_p, np.int64), np.empty(size_p, np.int64), np.empty(size_p)
+        h_col, h_val = np.empty(size_h, index), np.empty(size_h)
+        args = (pressure, film, *self._coefficients())
+
+        def fill_rows(lo: int, hi: int, at_p: int, at_h: int) -> tuple[int, int]:
+            # rows[lo:hi], written from slots at_p (dr/dP) and at_h (dr/dH)
+            return kern.jacobian_reduced_rows(
+                *args,
+                rows[lo:hi],
+                lo,
+                to_red,
+                positions,
+                p_row[at_p:],
+                p_col[at_p:],
+                p_val[at_p:],
+                counts,
+                h_col[at_h:],
+                h_val[at_h:],
+            )
+
+        if n_rows < _SPLIT_TRIPLETS_FROM or thread_count() == 1:  # one call: the same entries
+            kp, kh = fill_rows(0, n_rows, 0, 0)
+        else:
+            # two halves on the two cores (each row's entries depend on that row alone), the second
+            # written from its largest possible start and moved down after the first's entries
+            h = n_rows // 2
+            first_p, first_h = kern.triplet_capacity(h)
+            slots = [(0, 0), (0, 0)]
+
+            def fill(k: int) -> None:
+                slots[k] = fill_rows(0, h, 0, 0) if k == 0 else fill_rows(h, n_rows, first_p, first_h)
+
+            run_pair(fill, (0,), (1,))
+            (kp, kh), (kp2, kh2) = slots
+            for part in (p_row, p_col, p_val):
+                kern.move_down(part, kp, first_p, kp2)
+            for film_part in (h_col, h_val):
+                kern.move_down(film_part, kh, first_h, kh2)
+            kp, kh = kp + kp2, kh + kh2
+        h_ptr = np.cumsum(counts, dtype=index)
+        d_h = csr(h_val[:kh], h_col[:kh], h_ptr, (n_rows, film.size))
+        return (p_row[:kp], p_col[:kp], p_val[:kp]), d_h
 
     def _triplet_halves(
         self, pressure: FloatArray, film: FloatArray, rows: np.ndarray

@@ -110,21 +110,27 @@ def _phi_face(H, i, j, u, so, n1):
 
 @jit_inline
 def _put3(rows, cols, vals, k, r, c_up, c_uu, c_dn, w_up, w_uu, w_dn, scale):
-    """Append the (up, upup, down) derivative triplets, skipping zero weights; return new k."""
+    """Append the (up, upup, down) derivative triplets, skipping zero weights; return new k.
+
+    Without branches: all three slots from k are written and k moves past the entries of
+    non-zero weight only (a skipped entry's slot is written again by the next one), so up to two
+    slots after the returned k hold scratch.  A face has at most two non-zero weights, so a row's
+    scratch ends within its 13 slots or the slot after them (:func:`triplet_capacity`).  The
+    branches on the weights cost more than the face arithmetic: 3.85 against 1.50 ms for the
+    16129 rows at 129 nodes (the minmod limiter's weights change from node to node).
+    """
     rows[k] = r
     cols[k] = c_up
     vals[k] = scale * w_up
     k += 1
-    if w_uu != 0.0:
-        rows[k] = r
-        cols[k] = c_uu
-        vals[k] = scale * w_uu
-        k += 1
-    if w_dn != 0.0:
-        rows[k] = r
-        cols[k] = c_dn
-        vals[k] = scale * w_dn
-        k += 1
+    rows[k] = r
+    cols[k] = c_uu
+    vals[k] = scale * w_uu
+    k += w_uu != 0.0
+    rows[k] = r
+    cols[k] = c_dn
+    vals[k] = scale * w_dn
+    k += w_dn != 0.0
     return k
 
 
@@ -164,6 +170,76 @@ def _add_phi_face(rows, cols, vals, k, r, H, i, j, u, coef, so, n1):
     return _put3(rows, cols, vals, k, r, i * n1 + j + 1, 0, 0, 1.0, 0.0, 0.0, coef * u)
 
 
+@jit_inline
+def _row_triplets(
+    P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, f, r, pr, pc, pv, kp, hr, hc, hv, kh, idt2, idp2
+):
+    """Write row ``r`` (interior node of flat index ``f``) of dr/dP and dr/dH from slots kp, kh.
+
+    Five dr/dP entries, then up to 13 dr/dH entries (the Poiseuille faces, then the upwind wedge
+    faces, zero weights skipped); returns the next free slots (kp, kh).  The one place the
+    Jacobian's entries are computed: :func:`jacobian_triplets` and :func:`jacobian_reduced_rows`
+    (``idt2``, ``idp2``: 1/dth^2 and 1/dph^2, computed once by the caller).
+    """
+    n0, n1 = P.shape
+    i = f // n1
+    j = f - i * n1
+    s = sc[i]
+    h = H[i, j]
+    dh3 = 3.0 * h * h
+    xe, xw, zn, zs = _face_mobilities(H, sf, i, j)
+    # dr/dP (Poiseuille, linear in P)
+    pr[kp] = r
+    pc[kp] = f
+    pv[kp] = -s * (xe + xw) * idt2 - (zn + zs) * idp2
+    pr[kp + 1] = r
+    pc[kp + 1] = f + n1
+    pv[kp + 1] = s * xe * idt2
+    pr[kp + 2] = r
+    pc[kp + 2] = f - n1
+    pv[kp + 2] = s * xw * idt2
+    pr[kp + 3] = r
+    pc[kp + 3] = f + 1
+    pv[kp + 3] = zn * idp2
+    pr[kp + 4] = r
+    pc[kp + 4] = f - 1
+    pv[kp + 4] = zs * idp2
+    kp += 5
+    # dr/dH of the Poiseuille faces
+    de = P[i + 1, j] - P[i, j]
+    dw = P[i, j] - P[i - 1, j]
+    dn = P[i, j + 1] - P[i, j]
+    ds = P[i, j] - P[i, j - 1]
+    hr[kh] = r
+    hc[kh] = f
+    hv[kh] = (
+        s * (sf[i] * 0.5 * dh3 * de - sf[i - 1] * 0.5 * dh3 * dw) * idt2
+        + (0.5 * dh3 * dn - 0.5 * dh3 * ds) * idp2
+        - ks * s * s
+    )
+    hr[kh + 1] = r
+    hc[kh + 1] = f + n1
+    hv[kh + 1] = s * sf[i] * 1.5 * H[i + 1, j] ** 2 * de * idt2
+    hr[kh + 2] = r
+    hc[kh + 2] = f - n1
+    hv[kh + 2] = -s * sf[i - 1] * 1.5 * H[i - 1, j] ** 2 * dw * idt2
+    hr[kh + 3] = r
+    hc[kh + 3] = f + 1
+    hv[kh + 3] = 1.5 * H[i, j + 1] ** 2 * dn * idp2
+    hr[kh + 4] = r
+    hc[kh + 4] = f - 1
+    hv[kh + 4] = -1.5 * H[i, j - 1] ** 2 * ds * idp2
+    kh += 5
+    # dr/dH of the wedge: r contains -kw s [(fe - fw)/dth + (gn - gs)/dph]
+    ct = -kw * s / dth
+    cp = -kw * s / dph
+    kh = _add_theta_face(hr, hc, hv, kh, r, H, i, j, ft[i, j], ct, so, n0, n1)
+    kh = _add_theta_face(hr, hc, hv, kh, r, H, i - 1, j, ft[i - 1, j], -ct, so, n0, n1)
+    kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j, gp[i, j], cp, so, n1)
+    kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j - 1, gp[i, j - 1], -cp, so, n1)
+    return kp, kh
+
+
 @jit
 def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc, pv, hr, hc, hv):
     """Fill the triplets of dr/dP and dr/dH for the interior rows ``nodes`` (flat indices).
@@ -171,7 +247,6 @@ def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc,
     ``pr, pc, pv`` need room for 5 entries per row, ``hr, hc, hv`` for 13; unused slots get
     row -1.  Row numbers in the triplets are positions in ``nodes``; columns are flat node indices.
     """
-    n0, n1 = P.shape
     idt2 = 1.0 / (dth * dth)
     idp2 = 1.0 / (dph * dph)
     for q in range(pr.size):
@@ -182,61 +257,85 @@ def jacobian_triplets(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, pr, pc,
     kh = 0
     for r in range(nodes.size):
         f = nodes[r]
-        i = f // n1
-        j = f - i * n1
-        s = sc[i]
-        h = H[i, j]
-        dh3 = 3.0 * h * h
-        xe, xw, zn, zs = _face_mobilities(H, sf, i, j)
-        # dr/dP (Poiseuille, linear in P)
-        pr[kp] = r
-        pc[kp] = f
-        pv[kp] = -s * (xe + xw) * idt2 - (zn + zs) * idp2
-        pr[kp + 1] = r
-        pc[kp + 1] = f + n1
-        pv[kp + 1] = s * xe * idt2
-        pr[kp + 2] = r
-        pc[kp + 2] = f - n1
-        pv[kp + 2] = s * xw * idt2
-        pr[kp + 3] = r
-        pc[kp + 3] = f + 1
-        pv[kp + 3] = zn * idp2
-        pr[kp + 4] = r
-        pc[kp + 4] = f - 1
-        pv[kp + 4] = zs * idp2
-        kp += 5
-        # dr/dH of the Poiseuille faces
-        de = P[i + 1, j] - P[i, j]
-        dw = P[i, j] - P[i - 1, j]
-        dn = P[i, j + 1] - P[i, j]
-        ds = P[i, j] - P[i, j - 1]
-        hr[kh] = r
-        hc[kh] = f
-        hv[kh] = (
-            s * (sf[i] * 0.5 * dh3 * de - sf[i - 1] * 0.5 * dh3 * dw) * idt2
-            + (0.5 * dh3 * dn - 0.5 * dh3 * ds) * idp2
-            - ks * s * s
+        kp, kh = _row_triplets(
+            P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, f, r, pr, pc, pv, kp, hr, hc, hv, kh, idt2, idp2
         )
-        hr[kh + 1] = r
-        hc[kh + 1] = f + n1
-        hv[kh + 1] = s * sf[i] * 1.5 * H[i + 1, j] ** 2 * de * idt2
-        hr[kh + 2] = r
-        hc[kh + 2] = f - n1
-        hv[kh + 2] = -s * sf[i - 1] * 1.5 * H[i - 1, j] ** 2 * dw * idt2
-        hr[kh + 3] = r
-        hc[kh + 3] = f + 1
-        hv[kh + 3] = 1.5 * H[i, j + 1] ** 2 * dn * idp2
-        hr[kh + 4] = r
-        hc[kh + 4] = f - 1
-        hv[kh + 4] = -1.5 * H[i, j - 1] ** 2 * ds * idp2
-        kh += 5
-        # dr/dH of the wedge: r contains -kw s [(fe - fw)/dth + (gn - gs)/dph]
-        ct = -kw * s / dth
-        cp = -kw * s / dph
-        kh = _add_theta_face(hr, hc, hv, kh, r, H, i, j, ft[i, j], ct, so, n0, n1)
-        kh = _add_theta_face(hr, hc, hv, kh, r, H, i - 1, j, ft[i - 1, j], -ct, so, n0, n1)
-        kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j, gp[i, j], cp, so, n1)
-        kh = _add_phi_face(hr, hc, hv, kh, r, H, i, j - 1, gp[i, j - 1], -cp, so, n1)
+    for q in range(kh, min(kh + 2, hr.size)):  # the last face's scratch (_put3)
+        hr[q] = -1
+
+
+@jit
+def jacobian_reduced_rows(
+    P,
+    H,
+    sc,
+    sf,
+    ft,
+    gp,
+    dth,
+    dph,
+    kw,
+    ks,
+    so,
+    nodes,
+    offset,
+    to_red,
+    positions,
+    rows_red,
+    cols_red,
+    vals,
+    counts,
+    h_col,
+    h_val,
+):
+    """Write the Newton linearisation's Jacobian parts for the rows ``nodes`` in one pass; return (kp, kh).
+
+    The entries of :func:`jacobian_triplets` (the same values in the same order), without the
+    triplet arrays: dr/dP entry (row position r, column c) as (``positions[offset + r]``,
+    ``to_red[c]``) from slot 0, left out where ``to_red[c] < 0``; dr/dH's entries packed into
+    ``h_col``, ``h_val`` from slot 0 (as :func:`pack_film_triplets` packs the triplets), with
+    ``counts[offset + r + 1]`` set to row r's count.  ``rows_red``/``cols_red``/``vals`` need room
+    for 5 entries per row, ``h_col``/``h_val`` for 13.  Measured (one thread, 12096 rows at 129
+    nodes, session 38): 3.3 ms for :meth:`hipwear.reynolds.ReynoldsOperator.jacobian_reduced`
+    against 11.0 ms for the triplets, their reduction and packing (the new triplets' face writes
+    included, :func:`_put3`); 65 nodes 0.47 against 1.07 ms.
+    """
+    spr = np.empty(5, np.int64)
+    spc = np.empty(5, np.int64)
+    spv = np.empty(5, np.float64)
+    shr = np.empty(14, np.int64)  # a row's 13 entries and the last face's scratch (_put3)
+    shc = np.empty(14, np.int64)
+    shv = np.empty(14, np.float64)
+    idt2 = 1.0 / (dth * dth)
+    idp2 = 1.0 / (dph * dph)
+    kp = 0
+    kh = 0
+    for r in range(nodes.size):
+        f = nodes[r]
+        _, nh = _row_triplets(
+            P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, f, r, spr, spc, spv, 0, shr, shc, shv, 0, idt2, idp2
+        )
+        row = positions[offset + r]
+        for e in range(5):
+            c = to_red[spc[e]]
+            if c >= 0:
+                rows_red[kp] = row
+                cols_red[kp] = c
+                vals[kp] = spv[e]
+                kp += 1
+        counts[offset + r + 1] = nh
+        for e in range(nh):
+            h_col[kh] = shc[e]
+            h_val[kh] = shv[e]
+            kh += 1
+    return kp, kh
+
+
+@jit
+def move_down(a, dst, src, count):
+    """Copy ``a[src:src + count]`` to ``a[dst:dst + count]`` (``dst <= src``: front to back is safe)."""
+    for q in range(count):
+        a[dst + q] = a[src + q]
 
 
 @jit_inline
@@ -311,8 +410,11 @@ def jacobian_diagonal(P, H, sc, sf, ft, gp, dth, dph, kw, ks, so, nodes, d00, ou
 
 
 def triplet_capacity(n_rows: int) -> tuple[int, int]:
-    """Return the triplet array lengths (dr/dP, dr/dH) for ``n_rows`` rows."""
-    return 5 * n_rows, 13 * n_rows
+    """Return the triplet array lengths (dr/dP, dr/dH) for ``n_rows`` rows.
+
+    13 dr/dH entries per row at most, and one slot for the last row's scratch (:func:`_put3`).
+    """
+    return 5 * n_rows, 13 * n_rows + 1
 
 
 def empty_triplets(n_rows: int) -> tuple[np.ndarray, ...]:
@@ -353,23 +455,6 @@ def complementarity(P, r, H, sigma, nodes, h0, d00, floor, kind, phi):
                     k = 2
         kind[q] = k
         phi[q] = best
-
-
-@jit
-def reduce_triplets(pr, pc, pv, offset, to_red, positions, rows_red, cols_red, vals, k):
-    """Write the dr/dP triplets ``(pr + offset, pc, pv)`` in a reduced numbering from slot ``k``.
-
-    An entry's row becomes ``positions[pr + offset]``, its column ``to_red[pc]``; entries whose
-    column has ``to_red < 0`` (boundary nodes) are left out.  Returns the next free slot.
-    """
-    for e in range(pr.size):
-        c = to_red[pc[e]]
-        if c >= 0:
-            rows_red[k] = positions[pr[e] + offset]
-            cols_red[k] = c
-            vals[k] = pv[e]
-            k += 1
-    return k
 
 
 @jit

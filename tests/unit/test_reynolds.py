@@ -190,9 +190,10 @@ def test_jacobian_triplets_split_over_two_threads_equal_one_call(
 def test_reduced_triplets_and_film_jacobian_equal_their_numpy_construction(
     split: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """``jacobian_reduced`` maps dr/dP's triplets to a reduced numbering in one compiled pass, and
-    dr/dH is compressed from the kernel's packed triplets: entry for entry what the NumPy
-    construction (which the Newton linearisation used before) gives, in one part or two halves."""
+    """``jacobian_reduced`` writes dr/dP in a reduced numbering and dr/dH in compressed rows in one
+    compiled pass: entry for entry what the NumPy construction from the kernel's triplets (which
+    the Newton linearisation used before) gives, in one part or two halves; the triplets' unused
+    slots (the face writes' scratch included) keep row -1."""
     import hipwear._kernels.reynolds as kern
     import hipwear.reynolds as reynolds
 
@@ -207,6 +208,8 @@ def test_reduced_triplets_and_film_jacobian_equal_their_numpy_construction(
     to_red = -np.ones(n * n, dtype=np.int64)
     to_red[interior] = np.arange(interior.size)
     monkeypatch.setattr(reynolds, "_SPLIT_TRIPLETS_FROM", 2 if split else 10**9)
+    # the halves (the second moved down after the first's entries) on any machine
+    monkeypatch.setattr(reynolds, "thread_count", lambda: 2)
     (p_row, p_col, p_val), d_h = op.jacobian_parts(pressure, film, rows)
     (r_red, c_red, v_red), d_h2 = op.jacobian_reduced(pressure, film, rows, to_red, positions)
     cols = to_red[p_col]
