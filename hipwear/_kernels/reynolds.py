@@ -116,8 +116,9 @@ def _put3(rows, cols, vals, k, r, c_up, c_uu, c_dn, w_up, w_uu, w_dn, scale):
     non-zero weight only (a skipped entry's slot is written again by the next one), so up to two
     slots after the returned k hold scratch.  A face has at most two non-zero weights, so a row's
     scratch ends within its 13 slots or the slot after them (:func:`triplet_capacity`).  The
-    branches on the weights cost more than the face arithmetic: 3.85 against 1.50 ms for the
-    16129 rows at 129 nodes (the minmod limiter's weights change from node to node).
+    branches on the weights cost more than the face arithmetic (the minmod limiter's weights
+    change from node to node): :func:`jacobian_triplets` for 12096 rows at 129 nodes, one thread,
+    1.2 ms against 3.0 ms with them (session 38).
     """
     rows[k] = r
     cols[k] = c_up
