@@ -425,17 +425,29 @@ class PreconditionerBuilder:
             dh_dep = csr(val.astype(np.float32) if single else val, idx, ptr, (ptr.size - 1, dep.size))
             rows_wf = np.flatnonzero(wf)
 
-        dense = np.empty((active_kind.size, win_red.size), dtype=np.float32 if single else float)
+        # the block in two arrays, the non-cavitated columns and the cavitated ones: the first is the
+        # Schur complement's window block itself (factorised in place, no copy: at 129 nodes its
+        # fresh copy cost 11 ms of a 125 ms build in a wear run, page faults included; session 39)
+        n_act = active_kind.size
+        dense = _split_block(n_act, n_act, win_red.size - n_act, np.float32 if single else float)
+
+        def put(rows: np.ndarray, first: int, blk: FloatArray) -> None:
+            # columns first .. first + blk.shape[1] of the block (in ``columns`` order)
+            last = first + blk.shape[1]
+            if first < n_act:
+                dense[0][rows, first : min(last, n_act)] = blk[:, : n_act - first]
+            if last > n_act:
+                dense[1][rows, max(first, n_act) - n_act : last - n_act] = blk[:, max(n_act - first, 0) :]
 
         def fluid_columns(first: int) -> None:
-            cols = slice(first, first + _DENSE_BLOCK)
-            if dh_dep is not None and dep is not None:
-                dense[rows_wf, cols] = dh_dep @ self.dense_elastic(dep, columns[cols], single)
+            if dh_dep is not None and dep is not None and rows_wf is not None:
+                block = columns[first : first + _DENSE_BLOCK]
+                put(rows_wf, first, dh_dep @ self.dense_elastic(dep, block, single))
 
         def floor_rows() -> None:
             blk = self.dense_elastic(window[~cav][wfl], columns)
             blk[np.arange(blk.shape[0]), np.flatnonzero(wfl)] -= prob.d00  # own column: same order
-            dense[wfl] = blk
+            put(wfl, 0, blk)
 
         # the dense block in column blocks on the helper thread while the sparse part is factorised
         # here; the blocks it has not started when that is done are computed here (each writes its
@@ -473,3 +485,9 @@ class PreconditionerBuilder:
             rank = grid_elimination_rank(self.n - 2, self.n - 2)  # interior nodes in reduced order
             self._far = (self.prob.operator.poiseuille_row_scale[self.interior // self.n], rank)
         return self._far
+
+
+def _split_block(rows: int, left: int, right: int, dtype: Any) -> tuple[FloatArray, FloatArray]:
+    """Return two C-ordered blocks (rows, left) and (rows, right) in one allocation (uninitialised)."""
+    buffer = np.empty(rows * (left + right), dtype=dtype)
+    return buffer[: rows * left].reshape(rows, left), buffer[rows * left :].reshape(rows, right)

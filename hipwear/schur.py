@@ -65,6 +65,7 @@ class SchurPreconditioner:
     cavitated : ndarray of bool
         Which window nodes are cavitated.
     dense : ndarray (number of non-cavitated window nodes, window.size), or a future of one
+        (a pair of blocks with ``dense_split``)
         Elastic block of the non-cavitated window rows over all window columns (float32 where
         the complement is factorised in single precision, :meth:`factorised_in_single`); or a
         future of one (:func:`hipwear._parallel.start_shared`: computed on the helper thread,
@@ -86,8 +87,11 @@ class SchurPreconditioner:
         65 nodes: 1.2-1.3 ms against 2.2-2.3 ms for SuperLU's LU), else, or where a pivot is not
         positive, SuperLU.
     dense_split : bool
-        ``dense``'s columns are the non-cavitated window nodes, then the cavitated ones (each
-        in window order), instead of the window order: no column gather of the dense block.
+        ``dense`` is a pair of blocks (or a future of one): its columns of the non-cavitated window
+        nodes, then those of the cavitated ones (each in window order), instead of one block in
+        window order: no column gather of the dense block.  A first block that is C-ordered and
+        of the complement's precision becomes the window block A11 and is overwritten by its
+        LU factors (no copy).
     far_single : bool
         Factorise a far field that SuperLU takes in single precision (:class:`_SuperLU`):
         the semi-system's (:meth:`hipwear.preconditioners.PreconditionerBuilder.semi_system`),
@@ -101,7 +105,7 @@ class SchurPreconditioner:
         jac: sp.csr_matrix,
         window: np.ndarray,
         cavitated: np.ndarray,
-        dense: FloatArray,
+        dense: FloatArray | tuple[FloatArray, FloatArray],
         cavitated_all: np.ndarray,
         m: int,
         exact_border: bool,
@@ -139,21 +143,27 @@ class SchurPreconditioner:
         far_args = (ff, fz, f.size, nz_cols, far_rows, far_single)
         far_job = start(_far_field_part, *far_args) if n_w > _FAR_ON_HELPER_ABOVE else None
         far: Any = _far_field_part(*far_args) if far_job is None else None  # (solver, y) here
-        if not isinstance(dense, np.ndarray):
+        if not isinstance(dense, (np.ndarray, tuple)):
             dense = dense.result()  # its tasks shared with the helper thread
-        if dense_split:
-            dense_keep, self.dense_zc = dense[:, :n_w], np.ascontiguousarray(dense[:, n_w:], dtype=float)
-        else:
-            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated], dtype=float)
         # a large complement is assembled and factorised in single precision (about twice as
         # fast; it only preconditions: GMRES on the exact double-precision Jacobian sets the
         # accuracy)
         self.single = self.factorised_in_single(n_w)
+        dtype = np.float32 if self.single else float
+        if isinstance(dense, tuple) != dense_split:
+            raise ValueError("the Schur preconditioner takes a pair of dense blocks exactly with dense_split")
+        if isinstance(dense, tuple):
+            dense_keep, dense_cav = dense
+            self.dense_zc = np.ascontiguousarray(dense_cav, dtype=float)
+        else:
+            dense_keep, self.dense_zc = dense[:, keep], np.ascontiguousarray(dense[:, cavitated], dtype=float)
         # the complement by blocks: A11 (the window nodes) and the eccentricity's rows and columns
         # (the border: A12 and A22 in ``border``, A21 in ``a_21``, double precision); A11 is kept
         # C-ordered and LAPACK factorises its transpose in place (no Fortran-order copy: 8-10 ms
-        # of a 1330-node window at 129 nodes)
-        a_11 = np.array(dense_keep, dtype=np.float32 if self.single else float)
+        # of a 1330-node window at 129 nodes); a split block of that order is A11 itself
+        # (overwritten), else A11 is a copy
+        in_place = dense_split and dense_keep.dtype == dtype and dense_keep.flags.c_contiguous
+        a_11 = dense_keep if in_place else np.array(dense_keep, dtype=dtype)
         border = np.zeros((z.size, z.size - n_w))
         a_21 = np.zeros((z.size - n_w, n_w))
         zz_rows, zz_cols, zz_vals = zz  # positions are unique (duplicates summed)

@@ -8,19 +8,31 @@ delta_r = sum_c D_{r - c} p_c, without the integer offset arrays fancy indexing 
 
 from __future__ import annotations
 
+import numpy as np
+
 from .._jit import jit
 
 
 @jit
 def gather_influence(infl, n, rows, cols, out):
-    """Write out[a, b] = infl[i_a - i_b + n - 1, j_a - j_b + n - 1], rows[a] = i_a n + j_a (cols alike)."""
+    """Write out[a, b] = infl[i_a - i_b + n - 1, j_a - j_b + n - 1], rows[a] = i_a n + j_a (cols alike).
+
+    Each column's offset into the flattened kernel is computed once, so the inner loop is one
+    indexed load per entry (it vectorises as a gather): 0.26 against 2.74 ms for a 2083 x 256
+    float32 block at 129 nodes, where two integer divisions per entry dominated (session 39).
+    """
+    w = 2 * n - 1
+    flat = infl.ravel()
+    offset = np.empty(cols.size, dtype=np.int64)
+    for b in range(cols.size):
+        ib = cols[b] // n
+        offset[b] = ib * w + (cols[b] - ib * n)
     for a in range(rows.size):
         ia = rows[a] // n
-        ja = rows[a] - ia * n
+        base = (ia + n - 1) * w + (rows[a] - ia * n) + n - 1
+        dst = out[a]
         for b in range(cols.size):
-            ib = cols[b] // n
-            jb = cols[b] - ib * n
-            out[a, b] = infl[ia - ib + n - 1, ja - jb + n - 1]
+            dst[b] = flat[base - offset[b]]
 
 
 @jit

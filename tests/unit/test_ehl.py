@@ -154,12 +154,14 @@ def test_schur_preconditioner_solves_local_plus_window_matrix_exactly() -> None:
     precond = SchurPreconditioner(jac, window, cavitated, dense, cavitated_all, m, exact_border=True)
     b = rng.random(m + 3)
     np.testing.assert_allclose(precond.solve(b), np.linalg.solve(full, b), rtol=1e-10, atol=1e-12)
-    # the solver's layout: the dense columns split into non-cavitated, then cavitated window nodes
-    split = np.concatenate([dense[:, ~cavitated], dense[:, cavitated]], axis=1)
+    # the solver's layout: the dense columns split into the non-cavitated window nodes' block
+    # (factorised in place) and the cavitated ones'
+    split = (np.ascontiguousarray(dense[:, ~cavitated]), dense[:, cavitated])
     same = SchurPreconditioner(
         jac, window, cavitated, split, cavitated_all, m, exact_border=True, dense_split=True
     )
     np.testing.assert_allclose(same.solve(b), precond.solve(b), rtol=1e-12, atol=1e-14)
+    assert np.shares_memory(same.lu_11[0], split[0])  # the window block factorised where it lies
 
 
 @pytest.mark.parametrize("threads", ["1", "2"])
