@@ -3,8 +3,8 @@
 A late wear update's cycle is one pass of ``n_steps`` backward-Euler steps, each a Newton solve
 warm-started from the same step of the previous update's periodic cycle (:mod:`hipwear.transient`).
 The march is sequential only through the film each step hands the next (the squeeze term's
-H^{n-1}; nothing else is carried).  So the pass is split where the load begins its stance
-peak (:func:`split_position`), and the steps after that are solved, beside the first half,
+H^{n-1}; nothing else is carried).  So the pass is split where half the cycle's load
+lies behind it (:func:`split_position`), and the steps after that are solved, beside the first half,
 from a *predicted* film of the step before them, the way the pass itself starts from a predicted
 film (:meth:`hipwear.Simulation.warm_start` extrapolates it over the last two updates;
 :meth:`hipwear.Simulation.split_film` fits the split's over the last four,
@@ -13,8 +13,8 @@ the first half arrives at that step, its film is compared with the prediction by
 rule of the cycle solver (:func:`~hipwear.cycle_records.state_defect` below the periodicity
 tolerance, as the pass's own end is compared with its start).  If it passes, the two halves
 are the pass; if not, the second half is solved again from the first half's film, warm-started
-from its own first attempt.  Either way the pass then meets the same periodicity tests as an
-unsplit one.
+from its own first attempt, until it rejoins that attempt (:attr:`HalfJob.rejoin`).  Either way
+the pass then meets the same periodicity tests as an unsplit one.
 
 Who solves the second half is a :class:`HalfSolver`: :class:`LocalHalves` solves it in this
 process after the first (with its own stored preconditioners, :class:`~hipwear.ehl.SolveMemory`),
@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from .cycle_records import state_defect
 from .ehl import SolveMemory, SteadyResult
 from .grid import FloatArray
 from .time_step import corrected_guess
@@ -67,6 +68,14 @@ class HalfJob:
         The Newton tolerance of these steps (the pass's: a settling pass is solved looser).
     clear_memory : bool
         Forget the stored preconditioners first (a new run that keeps none).
+    rejoin : float or None
+        For a second half solved again (its guesses the first attempt): stop at the first step
+        whose film is within this of the attempt's (:func:`~hipwear.cycle_records.state_defect`)
+        and keep the attempt's later steps, as the cycle solver's rolling window accepts a pass
+        at the first step that reproduces the last pass's (:mod:`hipwear.transient`).  None:
+        every step.  Measured (Head 28, 129 nodes, late updates, split at step 27): a first
+        half's film 7.6 % off the prediction; the steps solved again differ from the attempt's by
+        3.7, 2.8, 2.0, 1.4, 1.1 and 0.80 %, so five steps of 35 are solved again (session 39).
     """
 
     steps: tuple[int, ...]
@@ -76,6 +85,7 @@ class HalfJob:
     cycle: int
     tolerance: float
     clear_memory: bool
+    rejoin: float | None = None
 
     def solve(self, solver: CycleSolver) -> list[SteadyResult]:
         """March the steps on ``solver`` (its problem's memory is the one these steps use)."""
@@ -92,6 +102,10 @@ class HalfJob:
                     guess = corrected_guess(guess, followed, previous)
                 previous = solver._step(k, self.cycle, previous, guess)
                 results.append(previous)
+                rejoined = self.rejoin is not None and state_defect(self.guesses[i], previous) < self.rejoin
+                if rejoined and i + 1 < len(self.steps):
+                    results.extend(self.guesses[i + 1 :])
+                    break
             return results
         finally:
             num.tolerance = saved
@@ -147,37 +161,39 @@ class LocalHalves:
             problem.memory = own
 
 
-# the second half begins at the first step (in march order) whose load exceeds this fraction of
-# the peak: up to there the film is predicted well (module docstring)
-SPLIT_LOAD_FRACTION = 2.0 / 3.0
+# the second half begins at the step (in march order) at which the load summed from the pass's
+# start reaches this share of the cycle's (module docstring)
+SPLIT_LOAD_SHARE = 0.5
 
 
 def split_position(load_magnitude: Any, start: int) -> int:
     """Return the march position at which a pass begun at step ``start`` is split in two.
 
-    The position of the first step whose load exceeds ``SPLIT_LOAD_FRACTION`` (2/3) of the
-    peak, between 1 and ``n_steps - 1`` (the middle for a constant load).  It depends only on
-    the gait profile, so a resumed run splits where the uninterrupted one did.
+    The position of the step at which the load summed over the steps from ``start`` (that step
+    included) first reaches ``SPLIT_LOAD_SHARE`` (half) of the cycle's sum, between 1 and
+    ``n_steps - 1``: the halves carry the same load, and a step's cost grows with its load (the
+    contact, its dense window, the Newton work).  It depends only on the gait profile, so a
+    resumed run splits where the uninterrupted one did.  ProSim from step 62: step 27, on the
+    falling side of the first load peak (the second half is steps 27-61, 35 steps).
 
-    Measured (Head 28, 65 nodes, ProSim, serial run to 8 MC): the film of step k predicted by
-    the extrapolation of :meth:`hipwear.Simulation.warm_start` against the film then solved, at
-    updates 29-80: within the 1 % tolerance at every update for the swing steps 62-99 and the
-    stance steps 0-6 (median defect 0.1-0.3 %), at 81 % and 58 % of them for steps 8 and 9
-    and hardly ever for steps 10-55 (median 2-10 %: around the load peaks the outlet side lobes
-    move and touch the floor); updates 4-28: at 40-64 % of them for steps 0-6.  ProSim's load
-    passes 2/3 of its 3 kN peak at step 7: the second half is steps 7-61 (55 steps).  Later
-    splits balance the halves better (the stance steps cost about twice the swing's at 129
-    nodes) and were faster in late updates resumed at 15.6 MC, but not over a full run, where
-    their films fail the prediction more often (session 36, full fresh 129-node runs in process,
-    one after the other: 669.9 s from step 7, 668.7 s from step 10, where the load passes 0.9 of
-    its peak, with 11 and 26 of 149 splits failed; from the mid-stance valley, step 31, 665.6 s
-    with 82 failed, on a spell in which a run from step 10 took 526.0 s; docs/performance-log.md).
+    Where the prediction before it fails (the film the first half arrives at differs from the
+    predicted one by more than the periodicity tolerance), the second half is solved again only
+    until it rejoins its first attempt (:attr:`HalfJob.rejoin`), a few steps; so the split may lie
+    where the film is predicted poorly.  Measured (Head 28, full fresh 15 MC runs, the worker
+    process, session 39): 129 nodes 441.3 s against 592.7 s from step 7 (the previous rule: the
+    first step above 2/3 of the peak load, where the film is predicted within the tolerance at
+    nearly every late update), 119 and 11 of 149 splits failed, 494 and 279 steps solved again;
+    V = 0.1925229 and 0.1925216 mm^3.  Before the rejoin, every failed split solved its whole
+    second half again, and later splits gained nothing over a full run (session 36:
+    docs/performance-log.md).
     """
     load = np.asarray(load_magnitude, dtype=float)
     n = load.size
     order = (start + np.arange(n)) % n
-    above = np.flatnonzero(load[order] > SPLIT_LOAD_FRACTION * float(load.max()))
-    position = int(above[0]) if above.size and load.max() > load.min() else n // 2
+    total = float(load.sum())
+    if not total > 0.0 or load.max() == load.min():
+        return min(max(n // 2, 1), n - 1)  # constant (or no) load: the middle
+    position = int(np.searchsorted(np.cumsum(load[order]), SPLIT_LOAD_SHARE * total))
     return min(max(position, 1), n - 1)
 
 

@@ -47,11 +47,12 @@ and a resumed run repeats the updates since (:func:`hipwear.results.load_simulat
 equals an uninterrupted run (issue 4, acceptance 5).
 
 Split passes (``RunSettings.split_cycle``, :mod:`hipwear.cycle_split`): from the second update on,
-the first pass of an update is marched in two halves at once, the second (ProSim: steps 7-61)
+the first pass of an update is marched in two halves at once, the second (ProSim: steps 27-61)
 from the film before it predicted by the same extrapolation as the pass's start, and from the
 fifth update on by a least-squares quadratic through the last four updates' films there
 (:meth:`Simulation.split_film`); where the first half's film there differs from the prediction
-by more than the periodicity tolerance, the second half is solved again from it.  Up to 257
+by more than the periodicity tolerance, the second half is solved again from it until it
+rejoins its first attempt (:class:`hipwear.cycle_split.HalfJob`).  Up to 257
 nodes (``SPLIT_AUTO_GRID_LIMIT``; 129 before session 37) the second half runs in a worker process
 on the other core (:mod:`hipwear.cycle_worker`; :meth:`Simulation.close` ends it); the results do
 not depend on where it runs.  Above 129 nodes the snapshots' maps are kept in a temporary file

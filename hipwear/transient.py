@@ -706,9 +706,11 @@ class CycleSolver:
         )
         if not accepted:
             attempt = tuple(results)
-            redo = HalfJob(second, arrived, attempt, predicted, 0, tolerance, False)
+            redo = HalfJob(second, arrived, attempt, predicted, 0, tolerance, False, self.periodic_tolerance)
             halves.start(redo)
             results = halves.finish()
+            again = sum(not np.array_equal(a.film, b.film) for a, b in zip(attempt, results, strict=True))
+            log.info("split pass: %d of the second half's %d steps solved again", again, len(second))
         for k, result in zip(second, results, strict=True):
             steps[k] = result
             if self.callback is not None:

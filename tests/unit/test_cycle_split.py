@@ -44,14 +44,16 @@ def periodic() -> tuple[CycleSolver, CycleResult]:
     return solver, solver.run()
 
 
-def test_the_split_position_is_where_the_load_passes_two_thirds_of_its_peak() -> None:
+def test_the_split_position_is_where_half_the_cycles_load_lies_behind() -> None:
     samples = load_profile("prosim").sample(100, "exact")
     load = np.linalg.norm(samples["F"], axis=1)
-    # march from step 62 (the swing): the first step above 2 kN is step 7, 45 positions on
-    assert split_position(load, 62) == 45
-    assert load[6] <= 2000.0 < load[7]
+    # march from step 62 (the swing): the load summed from there reaches half at step 27
+    assert split_position(load, 62) == 65
+    order = (62 + np.arange(100)) % 100
+    assert load[order[:65]].sum() < 0.5 * load.sum() <= load[order[:66]].sum()
     assert split_position(np.full(10, 300.0), 3) == 5  # constant load: the middle
-    assert split_position(np.r_[np.zeros(9), 1.0], 9) == 1  # never the very first position
+    assert split_position(np.r_[1.0, np.zeros(9)], 0) == 1  # never the very first position ...
+    assert split_position(np.r_[np.zeros(9), 1.0], 0) == 9  # ... nor past the last
 
 
 def test_the_split_film_weights_fit_a_quadratic_in_the_cycles_worn_by_least_squares() -> None:
@@ -140,9 +142,10 @@ def test_a_confirmed_prediction_gives_the_one_march_cycle_within_the_tolerance(
     periodic: tuple[CycleSolver, CycleResult],
 ) -> None:
     """Re-run from its own periodic cycle, the pass's second half starts from that cycle's film
-    (the prediction without a split film): the first half confirms it (measured: off by 0.68 %),
-    and the two halves differ from the single march by no more than that seam, decaying along
-    the march (0.33, 0.18, ... %; 0 in the first half)."""
+    (the prediction without a split film): the first half confirms it (measured: off by 0.18 %
+    at step 3; 0.68 % at step 1, the split before session 39), and the two halves differ from
+    the single march by no more than that seam, decaying along the march (0.13, 0.11, 0.10,
+    0.06 %; 0 in the first half)."""
     solver, base = periodic
     serial = _rerun(solver, base, None)
     halves = LocalHalves(solver, 0.0)
@@ -176,6 +179,48 @@ def test_a_wrong_prediction_is_solved_again_from_the_first_halfs_film(
     assert worst < 1e-3
     with pytest.raises(InvalidParameterError, match="split_film"):
         solver.run(initial=base.steps, split_film=-wrong)
+
+
+class _RecordingHalves(LocalHalves):
+    """In-process halves that keep each job and its results."""
+
+    def __init__(self, solver: CycleSolver) -> None:
+        super().__init__(solver, 0.0)
+        self.done: list[tuple] = []
+
+    def finish(self):
+        job = self._job
+        results = super().finish()
+        self.done.append((job, results))
+        return results
+
+
+def test_a_half_solved_again_rejoins_the_first_attempt_once_within_the_tolerance(
+    periodic: tuple[CycleSolver, CycleResult], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A prediction 2 % off fails the check; the second half solved again from the first half's
+    film stops at the first step within the periodicity tolerance of the first attempt's and keeps
+    the attempt's later steps (split at step 1, a second half of 6 steps; measured: 4 of them
+    solved again, the two kept steps 0.79 and 0.48 % from the single march, the solved ones
+    within 3e-5 of it)."""
+    solver, base = periodic
+    monkeypatch.setattr(CycleSolver, "split_step", property(lambda self: 1))
+    serial = _rerun(solver, base, None)
+    wrong = 1.02 * np.asarray(base.steps[solver.split_step - 1].film)
+    halves = _RecordingHalves(solver)
+    split = _rerun(solver, base, halves, split_film=wrong)
+    (first_job, attempt), (redo_job, again) = halves.done
+    assert redo_job.rejoin == solver.periodic_tolerance and first_job.rejoin is None
+    solved = [not np.array_equal(a.film, b.film) for a, b in zip(attempt, again, strict=True)]
+    kept = solved.index(False)
+    assert 0 < kept < len(again) and not any(solved[kept:])  # solved up to the rejoin, then the attempt's
+    assert all(again[i] is attempt[i] for i in range(kept, len(again)))
+    assert state_defect(attempt[kept - 1], again[kept - 1]) < solver.periodic_tolerance
+    assert all(state_defect(attempt[i], again[i]) >= solver.periodic_tolerance for i in range(kept - 1))
+    gaps = [state_defect(a, b) for a, b in zip(serial.steps, split.steps, strict=True)]
+    assert max(gaps) < solver.periodic_tolerance
+    redone = [redo_job.steps[i] for i in range(kept)]
+    assert max(gaps[k] for k in redone) < 1e-4  # the solved steps: the single march's
 
 
 def _simulation(updates: int, **settings) -> Simulation:
