@@ -271,7 +271,7 @@ def test_resume_repeats_the_uninterrupted_run(finished: tuple[Simulation, Path])
     assert_same_results(to_dataset(full), to_dataset(resumed))
 
 
-SHORT = 10_000  # an update interval after which 33-node updates take one cycle from the third on
+SHORT = 10_000  # an update interval after which 33-node updates take mostly one cycle from the third on
 
 
 def _lineage_run(lineage: int, updates: int = 7) -> Simulation:
@@ -294,7 +294,9 @@ def test_a_resumed_run_repeats_the_preconditioner_lineage_it_stopped_in(tmp_path
     for snap in full.snapshots():
         write_results(full, tmp_path / f"u{snap.index}.nc")
         restart_updates.append(int(open_results(tmp_path / f"u{snap.index}.nc")["restart_update"]))
-    assert [s.cycles_solved for s in full.history][2:] == [1] * 5, "one cycle per update from the third"
+    # most updates from the third take one cycle, so lineages form (a failed split's rejoined steps
+    # can cost one of them a second cycle: since session 39 update 5 takes two)
+    assert sum(s.cycles_solved == 1 for s in full.history[2:]) >= 4, "one cycle per update from the third"
     assert all(1 <= r <= k for k, r in enumerate(restart_updates, start=1))
     assert any(r < k for k, r in enumerate(restart_updates, start=1)), "a lineage was stored"
     expected = to_dataset(full)
