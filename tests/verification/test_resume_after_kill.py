@@ -2,10 +2,11 @@
 
 The run is a real ``hipwear run`` process (33 nodes, 10 steps per cycle, 20 updates of 1e4
 cycles: small, so the test takes about a minute).  It is killed as soon as its results file
-holds three updates, i.e. inside a preconditioner lineage (from the third update on these
-updates take one cycle each and keep the preconditioners of the one before:
-:mod:`hipwear.simulation`); the file must still be readable, and ``--resume`` (which repeats the
-updates since the lineage's start, the file's ``restart_update``) must end with the same results
+holds three updates or more and its restart state is inside a preconditioner lineage (from the
+third update on these updates take one cycle each, but for the fifth, and keep the
+preconditioners of the one before: :mod:`hipwear.simulation`); the file must still be
+readable, and ``--resume`` (which repeats the updates since the lineage's start, the file's
+``restart_update``) must end with the same results
 as an uninterrupted run to a relative 1e-9 (the restart state is stored in full precision; the
 remaining differences are unit-conversion rounding, ~1e-16).  Once with the split passes'
 second halves in this process, once in a worker process (``HIPWEAR_PROCESSES``, forced at 33
@@ -20,6 +21,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -62,19 +64,15 @@ def _alive(pid: int) -> bool:
         return False
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("processes", ["1", "2"])
-def test_sigkill_then_resume_equals_uninterrupted(
-    tmp_path: Path, processes: str, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setenv("HIPWEAR_PROCESSES", processes)
-    full = tmp_path / "full.nc"
-    killed = tmp_path / "killed.nc"
+def _kill_inside_a_lineage(killed: Path, least: int, processes: str) -> Any:
+    """Start a run, SIGKILL it once its file holds ``least`` updates inside a lineage; return the file."""
     proc = _run(killed)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
-        if killed.exists() and open_results(killed).sizes["cycle"] >= 3:
-            break
+        if killed.exists():
+            ds = open_results(killed)
+            if ds.sizes["cycle"] >= least and int(ds["restart_update"]) < ds.sizes["cycle"]:
+                break
         assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
         time.sleep(0.01)
     workers = _children(proc.pid)
@@ -87,11 +85,29 @@ def test_sigkill_then_resume_equals_uninterrupted(
         time.sleep(0.05)
     assert not any(_alive(w) for w in workers), "the killed run's worker process is still running"
     try:
-        partial = open_results(killed)
+        return open_results(killed)
     except ResultsFileError as exc:  # pragma: no cover - the failure this test exists for
         pytest.fail(f"results file unreadable after SIGKILL: {exc}")
-    done = partial.sizes["cycle"]
-    assert 3 <= done < 20, "the run was not interrupted"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("processes", ["1", "2"])
+def test_sigkill_then_resume_equals_uninterrupted(
+    tmp_path: Path, processes: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HIPWEAR_PROCESSES", processes)
+    full = tmp_path / "full.nc"
+    killed = tmp_path / "killed.nc"
+    # killed inside a lineage: the results file is written beside the march, so the update after
+    # the one seen may be written before the kill lands and start a new lineage (update 5 takes
+    # two cycles); then the run is started again and killed later
+    for least in (3, 6, 9):
+        killed.unlink(missing_ok=True)
+        partial = _kill_inside_a_lineage(killed, least, processes)
+        done = partial.sizes["cycle"]
+        assert least <= done < 20, "the run was not interrupted"
+        if int(partial["restart_update"]) < done:
+            break
     assert int(partial["restart_update"]) < done, "killed inside a lineage: the resume repeats updates"
 
     resumed = subprocess.run(
