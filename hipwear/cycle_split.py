@@ -75,7 +75,7 @@ class HalfJob:
         at the first step that reproduces the last pass's (:mod:`hipwear.transient`).  None:
         every step.  Measured (Head 28, 129 nodes, late updates, split at step 27): a first
         half's film 7.6 % off the prediction; the steps solved again differ from the attempt's by
-        3.7, 2.8, 2.0, 1.4, 1.1 and 0.80 %, so five steps of 35 are solved again (session 39).
+        3.7, 2.8, 2.0, 1.4, 1.1 and 0.80 %, so six of its 35 steps are solved again (session 39).
     """
 
     steps: tuple[int, ...]
