@@ -180,12 +180,14 @@ def split_position(load_magnitude: Any, start: int) -> int:
     predicted one by more than the periodicity tolerance), the second half is solved again only
     until it rejoins its first attempt (:attr:`HalfJob.rejoin`), a few steps; so the split may lie
     where the film is predicted poorly.  Measured (Head 28, full fresh 15 MC runs, the worker
-    process, session 39): 129 nodes 441.3 s against 592.7 s from step 7 (the previous rule: the
-    first step above 2/3 of the peak load, where the film is predicted within the tolerance at
-    nearly every late update), 119 and 11 of 149 splits failed, 494 and 279 steps solved again;
-    V = 0.1925229 and 0.1925216 mm^3.  Before the rejoin, every failed split solved its whole
-    second half again, and later splits gained nothing over a full run (session 36:
-    docs/performance-log.md).
+    process, session 39, two pairs one after the other on a machine whose speed drifted): 129
+    nodes 441.3 and 457.4 s against 592.7 and 441.1 s from step 7 (the previous rule: the first
+    step above 2/3 of the peak load, where the film is predicted within the tolerance at nearly
+    every late update), late updates' medians 2.25 and 2.13 s against 2.82 and 2.28 s; 119 and 11
+    of 149 splits failed, 494 and 279 steps solved again; V = 0.1925229 and 0.1925216 mm^3; 65
+    nodes about even (108.8 against 113.6 s, two pairs).  Before the rejoin, every failed split
+    solved its whole second half again, and later splits gained nothing over a full run
+    (session 36: docs/performance-log.md).
     """
     load = np.asarray(load_magnitude, dtype=float)
     n = load.size
