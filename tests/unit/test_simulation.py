@@ -296,7 +296,7 @@ def test_a_resumed_run_repeats_the_preconditioner_lineage_it_stopped_in(tmp_path
         restart_updates.append(int(open_results(tmp_path / f"u{snap.index}.nc")["restart_update"]))
     # most updates from the third take one cycle, so lineages form (a failed split's rejoined steps
     # can cost one of them a second cycle: since session 39 update 5 takes two)
-    assert sum(s.cycles_solved == 1 for s in full.history[2:]) >= 4, "one cycle per update from the third"
+    assert sum(s.cycles_solved == 1 for s in full.history[2:]) >= 4, "one cycle from the third, but one"
     assert all(1 <= r <= k for k, r in enumerate(restart_updates, start=1))
     assert any(r < k for k, r in enumerate(restart_updates, start=1)), "a lineage was stored"
     expected = to_dataset(full)

@@ -6,9 +6,9 @@ holds three updates or more and its restart state is inside a preconditioner lin
 third update on these updates take one cycle each, but for the fifth, and keep the
 preconditioners of the one before: :mod:`hipwear.simulation`); the file must still be
 readable, and ``--resume`` (which repeats the updates since the lineage's start, the file's
-``restart_update``) must end with the same results
-as an uninterrupted run to a relative 1e-9 (the restart state is stored in full precision; the
-remaining differences are unit-conversion rounding, ~1e-16).  Once with the split passes'
+``restart_update``) must end with the same results as an uninterrupted run to a relative 1e-9
+(the restart state is stored in full precision; the remaining differences are unit-conversion
+rounding, ~1e-16).  Once with the split passes'
 second halves in this process, once in a worker process (``HIPWEAR_PROCESSES``, forced at 33
 nodes, :mod:`hipwear.cycle_worker`): the killed run's worker must end by itself.
 """
