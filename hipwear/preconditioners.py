@@ -51,7 +51,15 @@ __all__ = [
 Preconditioner: TypeAlias = "SchurPreconditioner | RowUpdatedSolver"
 
 _DENSE_BLOCK = 256  # columns per task when the dense elastic block is assembled (two threads)
-_ROW_UPDATE_MAX = 8  # up to this many kind changes update the kept preconditioner's rows (else rebuild)
+# up to this many kind changes update the kept preconditioner's rows (else rebuild).  Session 40,
+# since the new columns of a row update are solved in one batch (solve_many): 128 instead of 8
+# (session 15's choice, when each column was a solve of its own).  In-process pairs resumed from
+# a 1.2 MC Head 28 file (three updates, all fresh builds): 129 nodes 330 against 449 builds,
+# 1339 against 1320 GMRES iterations, 17.3 against 20.1 s (mean of four alternating pairs, each
+# faster; with the worker process, four updates, three pairs: 16.5 against 20.7 s); 65 nodes 615
+# against 682 builds, time even; late updates (at 15 MC) 224 against 241 builds at 129 nodes,
+# time even, the same work at 65.  Full 129-node runs: not conclusive (docs/performance-log.md)
+_ROW_UPDATE_MAX = 128
 # ... and of one stored by an earlier cycle or update (SolveMemory), whose build was dearer to
 # repeat than the solves the row update takes.  Most of those nodes are far-field nodes on the
 # cavitation boundary, degenerate there (P and r both near zero) and flipping back and forth
@@ -304,11 +312,11 @@ class PreconditionerBuilder:
         ``lin`` through the Woodbury identity (:mod:`hipwear.row_update`), at one solve with M
         per changed node.  None (rebuild) when more than ``limit`` nodes changed (default
         ``_ROW_UPDATE_MAX``; the caller passes ``_STORED_ROW_UPDATE_MAX`` for a preconditioner
-        stored by an earlier cycle), or when the updated matrix is near singular.  With a
-        window-proportional limit instead (window/25: 5-11 nodes at 65, 20-38 at 129) for the
-        preconditioners kept within a solve the solves of the larger updates cost about
-        the builds they saved at 129 nodes, and the stored columns raised the peak memory there
-        by 9 % (docs/performance-log.md, session 15).
+        stored by an earlier cycle), or when the updated matrix is near singular.  In session 15,
+        when each new column was a solve of its own, a window-proportional limit (window/25:
+        5-11 nodes at 65, 20-38 at 129) for the preconditioners kept within a solve cost about
+        the builds it saved at 129 nodes; with the columns solved in one batch the limit is
+        128 (docs/performance-log.md, sessions 15 and 40).
         """
         precond, window, kind, built = cached.precond, cached.window, cached.kind, cached.lin
         if built is None:
