@@ -60,10 +60,11 @@ _DENSE_BLOCK = 256  # columns per task when the dense elastic block is assembled
 # against 682 builds, time even; late updates (at 15 MC) 224 against 241 builds at 129 nodes,
 # time even, the same work at 65.  Full 129-node runs: not conclusive (docs/performance-log.md)
 _ROW_UPDATE_MAX = 128
-# ... and of one stored by an earlier cycle or update (SolveMemory), whose build was dearer to
-# repeat than the solves the row update takes.  Most of those nodes are far-field nodes on the
-# cavitation boundary, degenerate there (P and r both near zero) and flipping back and forth
-# between updates, so their columns M^-1 e_i, kept with the preconditioner, serve again.
+# ... and of one stored by an earlier cycle or update (SolveMemory), tuned on its own (sessions
+# 27-28, when the bound above was 8; since session 40 the two are equal).  Most of its changed
+# nodes are far-field nodes on the cavitation boundary, degenerate there (P and r both near zero)
+# and flipping back and forth between updates, so their columns M^-1 e_i, kept with the
+# preconditioner, serve again.
 # Session 27 (late 129-node lineage updates resumed at 15 MC, runs of 5): 32 against 8,
 # 7.7-8.0 s per update against 9.9-11.0 s.  Session 28 (runs of 10 late updates): 128 against 32,
 # 129 nodes 62.5 against 72.4 s, 65 nodes 8.31 and 8.28 against 9.05 and 8.96 s; 256 as 128
