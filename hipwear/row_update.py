@@ -14,7 +14,11 @@ E_F the unit columns of F.  The Sherman-Morrison-Woodbury identity (Golub & Van 
 
 so a solve costs one solve with M, two thin products and an |F| x |F| solve, and the set-up
 |F| solves with M (one per replaced row; the columns are kept for later corrections of the same
-factorisation).
+factorisation).  The capacitance matrix I + Delta W is factorised by LAPACK's ``?getrf`` (as
+``scipy.linalg.lu_factor`` does) and its condition estimated from those factors by ``?gecon``
+(1-norm), instead of ``numpy.linalg.cond``'s singular values: 0.13 against 0.76 ms for 100
+replaced rows, 0.27 against 1.9 ms for 128 (session 41, this project's machine); a late 129-node
+update makes about 95 row updates of 10-128 rows.
 """
 
 from __future__ import annotations
@@ -22,15 +26,17 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg import get_lapack_funcs
 
 from ._lapack import lu_solve
 from .grid import FloatArray
 
 __all__ = ["MAX_CAPACITANCE_CONDITION", "Factorised", "RowUpdatedSolver", "row_updated"]
 
-MAX_CAPACITANCE_CONDITION = 1e10  # above this the updated matrix is taken as (nearly) singular
+# above this (1-norm) condition estimate of the capacitance matrix the updated matrix is taken as
+# (nearly) singular
+MAX_CAPACITANCE_CONDITION = 1e10
 
 
 class Factorised(Protocol):
@@ -124,8 +130,8 @@ def row_updated(
     Returns
     -------
     RowUpdatedSolver or None
-        None when the capacitance matrix I + Delta W is singular or worse conditioned than
-        ``MAX_CAPACITANCE_CONDITION`` (the caller then refactorises).
+        None when the capacitance matrix I + Delta W is singular or its 1-norm condition
+        estimate exceeds ``MAX_CAPACITANCE_CONDITION`` (the caller then refactorises).
     """
     n = delta.shape[1]
     w = np.empty((n, rows.size))
@@ -147,6 +153,26 @@ def row_updated(
     for a, i in enumerate(rows.tolist()):
         w[:, a] = column_cache[i]
     cap = np.eye(rows.size) + np.asarray(delta @ w)
-    if not np.all(np.isfinite(cap)) or np.linalg.cond(cap) > MAX_CAPACITANCE_CONDITION:
+    factors = _capacitance_factors(cap)
+    if factors is None:
         return None
-    return RowUpdatedSolver(base, w, delta, sla.lu_factor(cap, check_finite=False))
+    return RowUpdatedSolver(base, w, delta, factors)
+
+
+def _capacitance_factors(cap: FloatArray) -> tuple[FloatArray, np.ndarray] | None:
+    """Return ``scipy.linalg.lu_factor(cap)``'s (lu, piv), or None where ``cap`` is (nearly) singular.
+
+    Nearly: not finite, an exactly zero pivot, or a 1-norm condition estimate (LAPACK ``?gecon``
+    from the factors) above ``MAX_CAPACITANCE_CONDITION``.
+    """
+    if not np.all(np.isfinite(cap)):
+        return None
+    getrf, gecon = get_lapack_funcs(("getrf", "gecon"), (cap,))
+    norm = float(np.abs(cap).sum(axis=0).max())
+    lu, piv, info = getrf(cap, overwrite_a=True)  # scipy's lu_factor makes the same call
+    if info != 0:
+        return None
+    rcond, info = gecon(lu, norm, norm="1")
+    if info != 0 or not rcond * MAX_CAPACITANCE_CONDITION > 1.0:
+        return None
+    return lu, piv

@@ -108,3 +108,22 @@ def test_the_new_columns_are_solved_in_one_batch_where_the_factorisation_can() -
         np.testing.assert_allclose(cache_b[i], cache_s[i], rtol=1e-12, atol=1e-14)
     b = rng.normal(size=n)
     np.testing.assert_allclose(got.solve(b), want.solve(b), rtol=1e-10, atol=1e-12)
+
+
+def test_the_capacitance_factors_are_lu_factors_and_near_singular_ones_are_refused() -> None:
+    import scipy.linalg as sla
+
+    from hipwear.row_update import MAX_CAPACITANCE_CONDITION, _capacitance_factors
+
+    rng = np.random.default_rng(11)
+    cap = np.eye(40) + 0.1 * rng.normal(size=(40, 40))
+    lu, piv = sla.lu_factor(cap, check_finite=False)
+    got = _capacitance_factors(cap.copy())
+    assert got is not None
+    assert np.array_equal(got[0], lu) and np.array_equal(got[1], piv)  # the same LAPACK call
+    # a 3x3 diagonal with condition 1e13 (above the bound) is refused, one with 1e8 is not
+    assert MAX_CAPACITANCE_CONDITION == 1e10
+    assert _capacitance_factors(np.diag([1.0, 1.0, 1e-13])) is None
+    assert _capacitance_factors(np.diag([1.0, 1.0, 1e-8])) is not None
+    assert _capacitance_factors(np.diag([1.0, np.nan, 1.0])) is None
+    assert _capacitance_factors(np.diag([1.0, 0.0, 1.0])) is None
