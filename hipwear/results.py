@@ -49,6 +49,7 @@ import logging
 import math
 import os
 import shutil
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,7 +64,7 @@ from .errors import InvalidParameterError, ResultsFileError
 from .gait import GaitProfile
 from .grid import FloatArray
 from .params import HipParams
-from .simulation import CycleWear, PriorCycle, RestartState, Simulation, Snapshot
+from .simulation import CycleWear, LineageStart, PriorCycle, RestartState, Simulation, Snapshot
 from .wear_params import RunSettings, WearLaw
 
 log = logging.getLogger(__name__)
@@ -168,11 +169,14 @@ def _variable(dims: tuple[str, ...], data: Any, units: str, long_name: str) -> x
     return xr.Variable(dims, np.asarray(data), {"units": units, "long_name": long_name})
 
 
-def _fixed_variables(sim: Simulation) -> dict[str, xr.Variable]:
-    """Return the variables not over ``cycle``: the restart state (copies), gait table, coordinates."""
+def _fixed_variables(sim: Simulation, start: LineageStart | None = None) -> dict[str, xr.Variable]:
+    """Return the variables not over ``cycle``: the restart state (copies), gait table, coordinates.
+
+    ``start``: the state the restart variables hold (default ``sim.resume_state()``).
+    """
     grid, head = sim.grid, sim.head_grid
     var = _variable
-    fixed = _restart_vars(sim)
+    fixed = _restart_vars(sim, start)
     fixed["gait_table"] = var(
         ("gait_row", "gait_column"),
         np.column_stack([sim.profile.t, sim.profile.force, sim.profile.angles_deg]),
@@ -232,6 +236,12 @@ class ResultsUpdate:
         The other variables (restart state, gait table, coordinates).
     attrs : dict
         The file's attributes.
+    restart_source : weakref.ref or None
+        A weak reference to the state the ``restart_*`` variables were taken from
+        (:meth:`hipwear.Simulation.resume_state`).  Within a preconditioner lineage every update's
+        results keep the same state object, so two updates whose references give the same live
+        object hold the same restart variables (:class:`hipwear.results_writer.ResultsWriter`
+        then does not write them again); a dead reference tells nothing.
     """
 
     history: tuple[Snapshot, ...]
@@ -239,6 +249,17 @@ class ResultsUpdate:
     rows: dict[str, xr.Variable]
     fixed: dict[str, xr.Variable]
     attrs: dict[str, Any]
+    restart_source: Any = None
+
+    def same_restart(self, source: Any) -> bool:
+        """Whether this update's restart variables are known to be those of ``source``.
+
+        ``source``: another update's :attr:`restart_source`; known where both give the same
+        live state.
+        """
+        mine = None if self.restart_source is None else self.restart_source()
+        theirs = None if source is None else source()
+        return mine is not None and mine is theirs
 
     @classmethod
     def of(cls, sim: Simulation, written: int = 0) -> ResultsUpdate:
@@ -255,12 +276,14 @@ class ResultsUpdate:
             raise ResultsFileError(
                 f"no update after the first {written} of {len(sim.history)}: nothing to append"
             )
+        start = sim.resume_state()
         return cls(
             tuple(sim.history),
             int(written),
             _cycle_variables(sim.history[written:]),
-            _fixed_variables(sim),
+            _fixed_variables(sim, start),
             _attributes(sim),
+            weakref.ref(start),
         )
 
     def dataset(self, full: bool = False) -> xr.Dataset:
@@ -271,8 +294,8 @@ class ResultsUpdate:
         return xr.Dataset(variables, coords=coords, attrs=self.attrs)
 
 
-def _restart_vars(sim: Simulation) -> dict[str, xr.Variable]:
-    start = sim.resume_state()
+def _restart_vars(sim: Simulation, start: LineageStart | None = None) -> dict[str, xr.Variable]:
+    start = sim.resume_state() if start is None else start
     restart = start.restart
     assert restart is not None
     steps = restart.steps
@@ -403,12 +426,10 @@ def commit_results(update: ResultsUpdate, path: str | Path) -> Path:
         The file cannot be written.
     """
     target = Path(path)
-    for stale in target.parent.glob(f".{target.name}.*.tmp"):  # left by a killed writer
-        stale.unlink(missing_ok=True)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    remove_stale_files(target)
+    tmp = temporary_file(target)
     try:
-        if not (update.written and _append(update, target, tmp)):
-            update.dataset(full=True).to_netcdf(tmp, engine="netcdf4", unlimited_dims=["cycle"])
+        write_into(update, target, tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, target)
@@ -420,18 +441,46 @@ def commit_results(update: ResultsUpdate, path: str | Path) -> Path:
     return target
 
 
-def _append(update: ResultsUpdate, target: Path, tmp: Path) -> bool:
+def temporary_file(target: Path, role: str = "") -> Path:
+    """Return this process's hidden temporary file beside ``target`` (``role`` names one of several)."""
+    return target.with_name(f".{target.name}.{os.getpid()}{'.' + role if role else ''}.tmp")
+
+
+def remove_stale_files(target: Path) -> None:
+    """Remove the hidden temporary files of ``target`` that other processes left (a killed writer)."""
+    own = f".{target.name}.{os.getpid()}."
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):
+        if not stale.name.startswith(own):
+            stale.unlink(missing_ok=True)
+
+
+def write_into(
+    update: ResultsUpdate, source: Path, dest: Path, unchanged: frozenset[str] = frozenset()
+) -> None:
+    """Write the results file of ``update`` as ``dest``: ``source`` with the new rows appended, or in full.
+
+    ``source`` is ``dest`` itself for an append in place; ``unchanged``: restart variables that
+    ``source`` holds with the values of ``update`` already (not written again).  A full write
+    where ``update.written`` is 0 or ``source`` is not the file the append expects (:func:`_append`).
+    """
+    if not (update.written and _append(update, source, dest, unchanged)):
+        update.dataset(full=True).to_netcdf(dest, engine="netcdf4", unlimited_dims=["cycle"])
+
+
+def _append(update: ResultsUpdate, target: Path, tmp: Path, unchanged: frozenset[str] = frozenset()) -> bool:
     """Write ``tmp`` as ``target`` with the rows of ``update`` appended (:func:`commit_results`).
 
-    Returns False (``tmp`` then holds nothing of use) where ``target`` is not the file that a
-    full write of the first ``update.written`` updates made.
+    ``tmp`` may be ``target`` itself (an append in place, no copy); the restart variables named in
+    ``unchanged`` are not written.  Returns False (``tmp`` then holds nothing of use) where
+    ``target`` is not the file that a full write of the first ``update.written`` updates made.
     """
     import netCDF4
 
     if not target.is_file():
         return False
     written, end = update.written, len(update.history)
-    shutil.copyfile(target, tmp)
+    if target != tmp:
+        shutil.copyfile(target, tmp)
     try:
         with netCDF4.Dataset(tmp, "a") as nc:
             if (
@@ -443,7 +492,11 @@ def _append(update: ResultsUpdate, target: Path, tmp: Path) -> bool:
                 or set(nc.variables) != set(update.rows) | set(update.fixed)
             ):
                 return False
-            restart = {name: v for name, v in update.fixed.items() if name.startswith("restart_")}
+            restart = {
+                name: v
+                for name, v in update.fixed.items()
+                if name.startswith("restart_") and name not in unchanged
+            }
             if any(nc.variables[name].shape != v.shape for name, v in restart.items()):
                 return False  # a restart variable changed size (the earlier split films: 1, then 2)
             for name, variable in update.rows.items():

@@ -21,26 +21,113 @@ about 15 ms of waiting (a full write of the 37 MB history took 50-70 ms, and in 
 forked process that wrote it cost the march as much as writing on its own thread).  netCDF-C
 releases the GIL while it writes.
 
+The previous version kept (session 41): copying the whole file for every write grows with the
+history (129 nodes, 15 MC: 146 MB, the copy 236 ms of a 349 ms write at the end) and took CPU
+time and memory bandwidth from the march on both cores (late updates resumed at 15 MC, with the
+writer against without: about 15 % longer at 65 nodes, 7 % at 129).  So from its third write on
+the writer does not copy: the file's previous version is kept under a hidden name beside it (a
+hard link to the file made just before it is replaced, then renamed), and each write appends the
+updates since that version to it in place, fsyncs it and renames it over the file, while the
+version it replaces becomes the kept one.  The restart variables are written only where they
+changed since the kept version (within a preconditioner lineage they do not:
+:meth:`hipwear.results.ResultsUpdate.same_restart`).  The file at the path is replaced
+atomically as before; the kept version is a separate file that no reader opens, a write that
+fails drops it (the next write copies again), and :meth:`ResultsWriter.close` removes it.  The
+first two writes copy as before (the file there may not be this writer's), and where the folder
+takes no hard links every write does.
+
 What a failure loses stays as before: the file is replaced atomically, so it always holds a
 complete earlier state.  After Ctrl-C or a failed update the caller closes the writer, which
 waits for the write in flight, so the file holds every finished update.  A SIGKILL of the run
 ends the thread too, and the file then lacks the update whose write was in flight, as a direct
-write killed mid-way would; the temporary file it leaves is removed by the next write.
+write killed mid-way would; the temporary files it leaves (the kept version among them) are
+removed by the next run's first write.
 """
 
 from __future__ import annotations
 
+import os
 import threading
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .errors import ResultsFileError
-from .results import ResultsUpdate, commit_results
+from .results import ResultsUpdate, remove_stale_files, temporary_file, write_into
 
 if TYPE_CHECKING:
     from .simulation import Simulation
 
 __all__ = ["ResultsWriter"]
+
+
+@dataclass(frozen=True)
+class _Version:
+    """A version of the results file that this writer wrote: what it holds, and which file it is.
+
+    Not the arrays: at 257 nodes a version's restart variables are 160 MB.
+    """
+
+    updates: int  # the updates it holds
+    restart_source: Any  # ResultsUpdate.restart_source of its restart variables
+    inode: tuple[int, int] | None  # (st_dev, st_ino) of the file, where known
+
+
+def _inode(path: Path) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+def _commit(
+    update: ResultsUpdate, target: Path, current: _Version | None, kept: tuple[Path, _Version] | None
+) -> tuple[_Version, tuple[Path, _Version] | None]:
+    """Write ``update`` to ``target`` atomically; return the file's new version and the one kept.
+
+    ``current``: what this writer wrote at ``target`` last (kept after this write where the file
+    there is still that one); ``kept``: the version before it (path, version), which this write
+    appends to in place where ``update`` starts after the updates it holds (module docstring).
+    """
+    remove_stale_files(target)
+    in_place = kept is not None and update.written == kept[1].updates and kept[0].is_file()
+    dest = kept[0] if kept is not None and in_place else temporary_file(target)
+    link = temporary_file(target, "link")
+    unchanged: frozenset[str] = frozenset()
+    if kept is not None and in_place and update.same_restart(kept[1].restart_source):
+        unchanged = frozenset(name for name in update.fixed if name.startswith("restart_"))
+    replaced = False
+    try:
+        write_into(update, dest if in_place else target, dest, unchanged)
+        with open(dest, "rb") as fh:
+            os.fsync(fh.fileno())
+        linked = False
+        if current is not None and current.inode is not None and _inode(target) == current.inode:
+            try:  # the version about to be replaced stays, as the next write's start
+                os.link(target, link)
+                linked = True
+            except OSError:  # no hard links in this folder: every write copies
+                pass
+        os.replace(dest, target)
+        replaced = True
+        version = _Version(len(update.history), update.restart_source, _inode(target))
+        if not linked or current is None:
+            return version, None
+        kept_path = temporary_file(target, "kept")
+        try:
+            os.replace(link, kept_path)
+        except OSError:
+            return version, None
+        return version, (kept_path, current)
+    except OSError as exc:
+        raise ResultsFileError(f"cannot write results to {target}: {exc}") from exc
+    finally:
+        # a failed write's file (the kept version, where it was written into: dropped), and a
+        # link that was not renamed
+        if not replaced:
+            dest.unlink(missing_ok=True)
+        link.unlink(missing_ok=True)
 
 
 class ResultsWriter:
@@ -59,7 +146,8 @@ class ResultsWriter:
         file in full where it is not that run's file, :func:`hipwear.results.commit_results`).
         0 (default): the first write is a full one.
 
-    Use as a context manager, or call :meth:`close` at the end: it waits for the last write.
+    Use as a context manager, or call :meth:`close` at the end: it waits for the last write and
+    removes the kept previous version (module docstring).
     """
 
     def __init__(self, path: str | Path, background: bool = True, written: int = 0) -> None:
@@ -71,6 +159,9 @@ class ResultsWriter:
         self._error: BaseException | None = None
         self._written = int(written)  # updates in the file as this writer knows it (the next write appends)
         self._pending = self._written  # updates the write in flight puts there
+        self._current: _Version | None = None  # the version this writer wrote last
+        self._kept: tuple[Path, _Version] | None = None  # the version before it, kept beside the file
+        self._outcome: tuple[_Version, tuple[Path, _Version] | None] | None = None
 
     def submit(self, sim: Simulation) -> None:
         """Write ``sim``'s results (every finished update) to the file.
@@ -86,11 +177,15 @@ class ResultsWriter:
         self.wait()
         if len(sim.history) <= self._written:
             return  # a resumed run's repeated updates: the file holds them already
-        update = ResultsUpdate.of(sim, self._written)
+        kept = self._kept
+        start = self._written
+        if kept is not None and 0 < kept[1].updates < len(sim.history):
+            start = kept[1].updates  # appended to the kept version in place
+        update = ResultsUpdate.of(sim, start)
         self._pending = len(sim.history)
         if not self.background:
-            commit_results(update, self.path)
-            self._written = self._pending
+            self._commit(update)
+            self._settle()
             return
         self._thread = threading.Thread(
             target=self._commit, args=(update,), name="hipwear-results-writer", daemon=True
@@ -99,9 +194,22 @@ class ResultsWriter:
 
     def _commit(self, update: ResultsUpdate) -> None:
         try:
-            commit_results(update, self.path)
+            self._outcome = _commit(update, self.path, self._current, self._kept)
         except BaseException as exc:  # anything goes back to the caller's thread
             self._error = exc
+
+    def _settle(self) -> None:
+        """Take the outcome of the write just finished; raise its error."""
+        error, self._error = self._error, None
+        outcome, self._outcome = self._outcome, None
+        if error is not None:
+            self._current = self._kept = None  # a failed write drops the kept version
+            if isinstance(error, ResultsFileError):
+                raise error
+            raise ResultsFileError(f"{self.path}: the results write failed: {error}") from error
+        if outcome is not None:
+            self._current, self._kept = outcome
+        self._written = self._pending
 
     def wait(self) -> None:
         """Wait for the write in flight, if any.
@@ -115,16 +223,16 @@ class ResultsWriter:
             return
         self._thread.join()  # a Ctrl-C here leaves it in flight: close() then waits again
         self._thread = None
-        error, self._error = self._error, None
-        if error is not None:
-            if isinstance(error, ResultsFileError):
-                raise error
-            raise ResultsFileError(f"{self.path}: the results write failed: {error}") from error
-        self._written = self._pending
+        self._settle()
 
     def close(self) -> None:
-        """Wait for the last write (see :meth:`wait`)."""
-        self.wait()
+        """Wait for the last write (see :meth:`wait`) and remove the kept previous version."""
+        try:
+            self.wait()
+        finally:
+            if self._thread is None and self._kept is not None:
+                self._kept[0].unlink(missing_ok=True)
+                self._kept = None
 
     def __enter__(self) -> ResultsWriter:
         return self

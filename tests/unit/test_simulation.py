@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 import shutil
 from pathlib import Path
 
@@ -419,6 +420,70 @@ def test_appended_results_equal_a_full_write_at_every_update(
         sim.history = history
     # the first write of each writer is a full one; the later ones append (4 calls, all succeed)
     assert appended == [True] * 2 * (UPDATES - 1)
+
+
+def test_the_writer_appends_to_its_kept_previous_version_in_place(
+    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """From its third write on the writer copies nothing: it appends to the file's previous version,
+    kept beside it, and renames that over the file (hipwear.results_writer); the restart variables
+    are not written again where the state they come from is the same; close() removes the kept
+    file.  Each file equals a full write; a kept file that went missing makes the write copy."""
+    import hipwear.results as results
+    import hipwear.results_writer as results_writer
+
+    copies: list[Path] = []
+    copyfile = results.shutil.copyfile
+
+    def spy_copy(src: Path, dst: Path) -> Path:
+        copies.append(Path(src))
+        return Path(copyfile(src, dst))
+
+    monkeypatch.setattr(results.shutil, "copyfile", spy_copy)
+    unchanged: list[frozenset[str]] = []
+    write_into = results_writer.write_into
+
+    def spy_write(update: object, source: Path, dest: Path, skip: frozenset[str] = frozenset()) -> None:
+        unchanged.append(skip)
+        write_into(update, source, dest, skip)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(results_writer, "write_into", spy_write)
+    sim, _ = finished
+    state = sim.resume_state()
+    monkeypatch.setattr(sim, "resume_state", lambda: state)  # one lineage: the same restart state
+    history = sim.history
+    out = tmp_path / "kept.nc"
+    kept = tmp_path / f".kept.nc.{os.getpid()}.kept.tmp"
+    writer = ResultsWriter(out, background=False)
+    try:
+        for k in (1, 2, 3):
+            sim.history = history[:k]
+            writer.submit(sim)
+            write_results(sim, tmp_path / "full.nc")
+            _same_file(tmp_path / "full.nc", out)
+            assert kept.is_file() == (k >= 2)  # the version before the last one
+        # write 1 is a full one, write 2 copies the file, write 3 copies nothing
+        assert copies == [out]
+        assert unchanged[:2] == [frozenset(), frozenset()]
+        restart = {name for name in results.ResultsUpdate.of(sim).fixed if name.startswith("restart_")}
+        assert restart and unchanged[2] == restart
+        writer.close()
+        assert not kept.exists() and not list(tmp_path.glob(".*.tmp"))
+        # a writer whose kept version went missing copies again (and the file is still right)
+        copies.clear()
+        writer = ResultsWriter(out, background=False)
+        for k in (1, 2):
+            sim.history = history[:k]
+            writer.submit(sim)
+        kept.unlink()
+        sim.history = history
+        writer.submit(sim)
+        _same_file(tmp_path / "full.nc", out)
+        assert copies == [out, out]
+        writer.close()
+    finally:
+        sim.history = history
+    assert not list(tmp_path.glob(".*.tmp"))
 
 
 def test_a_resumed_writer_appends_after_the_updates_its_file_holds(
