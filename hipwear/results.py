@@ -455,30 +455,51 @@ def remove_stale_files(target: Path) -> None:
 
 
 def write_into(
-    update: ResultsUpdate, source: Path, dest: Path, unchanged: frozenset[str] = frozenset()
-) -> None:
+    update: ResultsUpdate,
+    source: Path,
+    dest: Path,
+    unchanged: frozenset[str] = frozenset(),
+    holds: int | None = None,
+    full: bool = True,
+) -> bool:
     """Write the results file of ``update`` as ``dest``: ``source`` with the new rows appended, or in full.
 
-    ``source`` is ``dest`` itself for an append in place; ``unchanged``: restart variables that
-    ``source`` holds with the values of ``update`` already (not written again).  A full write
-    where ``update.written`` is 0 or ``source`` is not the file the append expects (:func:`_append`).
+    ``holds``: the updates ``source`` holds (default ``update.written``; more where ``update``'s
+    rows begin earlier, :func:`_append`); ``unchanged``: restart variables that ``source`` holds
+    with the values of ``update`` already (not written again).  A full write where
+    ``update.written`` is 0 or ``source`` is not the file the append expects; with ``full``
+    False none: then False is returned (``dest`` holds nothing of use).
     """
-    if not (update.written and _append(update, source, dest, unchanged)):
-        update.dataset(full=True).to_netcdf(dest, engine="netcdf4", unlimited_dims=["cycle"])
+    if update.written and _append(update, source, dest, unchanged, holds):
+        return True
+    if not full:
+        return False
+    update.dataset(full=True).to_netcdf(dest, engine="netcdf4", unlimited_dims=["cycle"])
+    return True
 
 
-def _append(update: ResultsUpdate, target: Path, tmp: Path, unchanged: frozenset[str] = frozenset()) -> bool:
+def _append(
+    update: ResultsUpdate,
+    target: Path,
+    tmp: Path,
+    unchanged: frozenset[str] = frozenset(),
+    holds: int | None = None,
+) -> bool:
     """Write ``tmp`` as ``target`` with the rows of ``update`` appended (:func:`commit_results`).
 
-    ``tmp`` may be ``target`` itself (an append in place, no copy); the restart variables named in
-    ``unchanged`` are not written.  Returns False (``tmp`` then holds nothing of use) where
-    ``target`` is not the file that a full write of the first ``update.written`` updates made.
+    ``tmp`` may be ``target`` itself (an append in place, no copy: :mod:`hipwear.results_writer`);
+    ``holds`` is the updates ``target`` holds (default ``update.written``; at least that many: the
+    rows of the updates after it are appended); the restart variables named in ``unchanged`` are
+    not written.  Returns False where ``target`` is not the file that a full write of its first
+    ``holds`` updates made (nothing was written then), or where a write failed (``tmp`` then holds
+    nothing of use).
     """
     import netCDF4
 
-    if not target.is_file():
+    written, end = update.written if holds is None else holds, len(update.history)
+    if not target.is_file() or not update.written <= written < end:
         return False
-    written, end = update.written, len(update.history)
+    offset = written - update.written  # the rows of update.rows that the file holds already
     if target != tmp:
         shutil.copyfile(target, tmp)
     try:
@@ -500,7 +521,7 @@ def _append(update: ResultsUpdate, target: Path, tmp: Path, unchanged: frozenset
             if any(nc.variables[name].shape != v.shape for name, v in restart.items()):
                 return False  # a restart variable changed size (the earlier split films: 1, then 2)
             for name, variable in update.rows.items():
-                nc.variables[name][written:end] = variable.values
+                nc.variables[name][written:end] = variable.values[offset:]
             for name, variable in restart.items():
                 nc.variables[name][...] = variable.values
                 nc.variables[name].setncatts(variable.attrs)

@@ -81,6 +81,33 @@ def _inode(path: Path) -> tuple[int, int] | None:
     return st.st_dev, st.st_ino
 
 
+def _unshared(path: Path) -> bool:
+    """Whether no open file refers to ``path``'s file but this check's own (Linux: a write lease).
+
+    The kernel grants a write lease only where no other file descriptor, in any process, has the
+    file open: a reader that opened the file while it was the results file (before the write
+    that replaced it) still holds it, and it must not change under that reader.  False where
+    that cannot be told (no leases on this system or file system): the write then copies.
+    """
+    try:
+        import fcntl  # POSIX only
+    except ImportError:
+        return False
+    try:
+        fd = os.open(path, os.O_RDWR)
+    except OSError:
+        return False
+    try:
+        fcntl.fcntl(fd, fcntl.F_SETLEASE, fcntl.F_WRLCK)
+    except (OSError, AttributeError):  # another open file, or no leases here
+        return False
+    else:
+        fcntl.fcntl(fd, fcntl.F_SETLEASE, fcntl.F_UNLCK)
+        return True
+    finally:
+        os.close(fd)
+
+
 def _commit(
     update: ResultsUpdate, target: Path, current: _Version | None, kept: tuple[Path, _Version] | None
 ) -> tuple[_Version, tuple[Path, _Version] | None]:
@@ -88,18 +115,29 @@ def _commit(
 
     ``current``: what this writer wrote at ``target`` last (kept after this write where the file
     there is still that one); ``kept``: the version before it (path, version), which this write
-    appends to in place where ``update`` starts after the updates it holds (module docstring).
+    appends to in place where ``update`` starts after the updates it holds and no reader has it
+    open (:func:`_unshared`); else, or where that append fails, the kept file is removed (a
+    reader keeps what it opened) and the write copies the file (module docstring).
     """
     remove_stale_files(target)
-    in_place = kept is not None and update.written == kept[1].updates and kept[0].is_file()
-    dest = kept[0] if kept is not None and in_place else temporary_file(target)
+    dest = temporary_file(target)
     link = temporary_file(target, "link")
-    unchanged: frozenset[str] = frozenset()
-    if kept is not None and in_place and update.same_restart(kept[1].restart_source):
-        unchanged = frozenset(name for name in update.fixed if name.startswith("restart_"))
     replaced = False
     try:
-        write_into(update, dest if in_place else target, dest, unchanged)
+        appended = False
+        if kept is not None:
+            if update.written == kept[1].updates and _unshared(kept[0]):
+                unchanged: frozenset[str] = frozenset()
+                if update.same_restart(kept[1].restart_source):
+                    unchanged = frozenset(name for name in update.fixed if name.startswith("restart_"))
+                appended = write_into(update, kept[0], kept[0], unchanged, None, False)
+            if appended:
+                dest = kept[0]
+            else:  # never written again in full: a reader may hold it
+                kept[0].unlink(missing_ok=True)
+        if not appended:
+            holds = current.updates if current is not None else None
+            write_into(update, target, dest, frozenset(), holds)
         with open(dest, "rb") as fh:
             os.fsync(fh.fileno())
         linked = False

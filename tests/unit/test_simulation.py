@@ -443,9 +443,9 @@ def test_the_writer_appends_to_its_kept_previous_version_in_place(
     unchanged: list[frozenset[str]] = []
     write_into = results_writer.write_into
 
-    def spy_write(update: object, source: Path, dest: Path, skip: frozenset[str] = frozenset()) -> None:
-        unchanged.append(skip)
-        write_into(update, source, dest, skip)  # type: ignore[arg-type]
+    def spy_write(*args: object) -> bool:
+        unchanged.append(args[3])  # type: ignore[arg-type]
+        return write_into(*args)  # type: ignore[arg-type]
 
     monkeypatch.setattr(results_writer, "write_into", spy_write)
     sim, _ = finished
@@ -480,6 +480,46 @@ def test_the_writer_appends_to_its_kept_previous_version_in_place(
         writer.submit(sim)
         _same_file(tmp_path / "full.nc", out)
         assert copies == [out, out]
+        writer.close()
+    finally:
+        sim.history = history
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_the_writer_does_not_change_a_version_that_a_reader_holds_open(
+    tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A reader that opened the file before the write that replaced it still holds that version
+    (kept beside the file); the next write must not append to it in place but copy (the reader
+    reads what it opened)."""
+    import h5py
+
+    import hipwear.results as results
+
+    copies: list[Path] = []
+    copyfile = results.shutil.copyfile
+
+    def spy_copy(src: Path, dst: Path) -> Path:
+        copies.append(Path(src))
+        return Path(copyfile(src, dst))
+
+    monkeypatch.setattr(results.shutil, "copyfile", spy_copy)
+    sim, _ = finished
+    history = sim.history
+    out = tmp_path / "read.nc"
+    writer = ResultsWriter(out, background=False)
+    try:
+        sim.history = history[:1]
+        writer.submit(sim)
+        with h5py.File(out, "r") as reader:  # version 1, kept from write 2 on
+            for k in (2, 3):
+                sim.history = history[:k]
+                writer.submit(sim)
+            assert reader["cycles"].shape == (1,)
+            assert int(reader["cycles"][0]) == history[0].cycles
+        assert copies == [out, out]  # write 3 copied: version 1 was open
+        write_results(sim, tmp_path / "full.nc")
+        _same_file(tmp_path / "full.nc", out)
         writer.close()
     finally:
         sim.history = history
