@@ -31,10 +31,16 @@ updates since that version to it in place, fsyncs it and renames it over the fil
 version it replaces becomes the kept one.  The restart variables are written only where they
 changed since the kept version (within a preconditioner lineage they do not:
 :meth:`hipwear.results.ResultsUpdate.same_restart`).  The file at the path is replaced
-atomically as before; the kept version is a separate file that no reader opens, a write that
-fails drops it (the next write copies again), and :meth:`ResultsWriter.close` removes it.  The
-first two writes copy as before (the file there may not be this writer's), and where the folder
-takes no hard links every write does.
+atomically as before.  A reader that opened the file before the write that replaced it still
+holds the kept version, so the write appends in place only where the kernel grants a write
+lease on it (no other open file, :func:`_unshared`); otherwise, or where the append fails, the
+kept file is removed (the reader keeps what it opened: it is never written again) and the write
+copies the file as before.  :meth:`ResultsWriter.close` removes the kept file.  The first two
+writes copy as before (the file there may not be this writer's), and where the folder takes no
+hard links or the system no leases every write does.  Fresh 15 MC 65-node runs, alternating
+with the copying writer: 90.2 and 92.9 s against 111.4 and 98.8 s; per write at 129 nodes
+(resumed at 15 MC) the writer thread's CPU 99-149 against 203-359 ms, the march waiting for it
+4.6-6.5 against 30-83 ms (docs/performance-log.md, session 41).
 
 What a failure loses stays as before: the file is replaced atomically, so it always holds a
 complete earlier state.  After Ctrl-C or a failed update the caller closes the writer, which
