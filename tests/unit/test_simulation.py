@@ -397,6 +397,21 @@ def _spy_appends(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
     return appended
 
 
+def _spy_copies(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
+    """Record the source of every whole-file copy a results write makes (hipwear.results)."""
+    import hipwear.results as results
+
+    copies: list[Path] = []
+    copyfile = results.shutil.copyfile
+
+    def spy(src: Path, dst: Path) -> Path:
+        copies.append(Path(src))
+        return Path(copyfile(src, dst))
+
+    monkeypatch.setattr(results.shutil, "copyfile", spy)
+    return copies
+
+
 def test_appended_results_equal_a_full_write_at_every_update(
     tmp_path: Path, finished: tuple[Simulation, Path], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -432,14 +447,7 @@ def test_the_writer_appends_to_its_kept_previous_version_in_place(
     import hipwear.results as results
     import hipwear.results_writer as results_writer
 
-    copies: list[Path] = []
-    copyfile = results.shutil.copyfile
-
-    def spy_copy(src: Path, dst: Path) -> Path:
-        copies.append(Path(src))
-        return Path(copyfile(src, dst))
-
-    monkeypatch.setattr(results.shutil, "copyfile", spy_copy)
+    copies = _spy_copies(monkeypatch)
     unchanged: list[frozenset[str]] = []
     write_into = results_writer.write_into
 
@@ -494,16 +502,7 @@ def test_the_writer_does_not_change_a_version_that_a_reader_holds_open(
     reads what it opened)."""
     import h5py
 
-    import hipwear.results as results
-
-    copies: list[Path] = []
-    copyfile = results.shutil.copyfile
-
-    def spy_copy(src: Path, dst: Path) -> Path:
-        copies.append(Path(src))
-        return Path(copyfile(src, dst))
-
-    monkeypatch.setattr(results.shutil, "copyfile", spy_copy)
+    copies = _spy_copies(monkeypatch)
     sim, _ = finished
     history = sim.history
     out = tmp_path / "read.nc"
