@@ -30,7 +30,9 @@ conforming contact changes little with a local gap change); the head's own gap c
 the linear system (its scar is swept, its rate per point lower), only its rates are corrected.
 
 The linear system is symmetric positive definite (C is, G >= 0) and is solved by conjugate
-gradients with a Jacobi preconditioner, C applied by the kernel's zero-padded FFT.
+gradients, C applied by the kernel's zero-padded FFT, preconditioned by T. Chan's optimal
+circulant of the compliance over a box of the grid where C dominates the diagonal, and by
+Jacobi where DN G does (:func:`_circulant_preconditioner`).
 
 "Carries pressure" means p_k above ``CONTACT_PRESSURE`` (1e-9) times the step's p_max.  Both g
 (the whole mobility of a step whose p_k > 0) and the corrected rate (``m max(p_k + dp, 0)`` where
@@ -44,12 +46,13 @@ ratio to 2e-12 (thresholds of 1e-12 and 1e-9 the same ratio, 1e-6 another by 6e-
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse.linalg import LinearOperator, cg
+import scipy.fft
 
 from ._parallel import run_pair
 from .elasticity import ElasticKernel
@@ -87,26 +90,117 @@ class ImplicitCorrection:
     volume_ratio: float
 
 
-def _cg(
-    apply: Callable[[FloatArray], FloatArray], rhs: FloatArray, diag: FloatArray
+def _pcg(
+    apply: Callable[[FloatArray], FloatArray],
+    rhs: FloatArray,
+    precondition: Callable[[FloatArray], FloatArray],
 ) -> tuple[FloatArray, int]:
-    """Solve ``apply(x) = rhs`` (SPD) by scipy's conjugate gradients, Jacobi preconditioner."""
-    n = rhs.size
-    count = [0]
+    """Solve ``apply(x) = rhs`` (SPD) by preconditioned conjugate gradients from x = 0.
 
-    def tick(_: FloatArray) -> None:
-        count[0] += 1
+    Stops where the (recursively updated) residual is at most ``CG_TOLERANCE`` times ``|rhs|``,
+    as scipy's ``cg`` with ``rtol``; returns the solution and the iterations taken.
+    """
+    x = np.zeros_like(rhs)
+    rhs_norm = float(np.linalg.norm(rhs))
+    if rhs_norm == 0.0:
+        return x, 0
+    r = rhs.copy()
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    for iteration in range(1, CG_MAX_ITERATIONS + 1):
+        q = apply(p)
+        curvature = float(p @ q)
+        if not (curvature > 0.0 and math.isfinite(curvature)):
+            break  # not positive definite along p, or non-finite: reported below
+        alpha = rz / curvature
+        x += alpha * p
+        r -= alpha * q
+        if float(np.linalg.norm(r)) <= CG_TOLERANCE * rhs_norm:
+            return x, iteration
+        z = precondition(r)
+        rz_next = float(r @ z)
+        p *= rz_next / rz
+        p += z
+        rz = rz_next
+    residual = float(np.linalg.norm(apply(x) - rhs)) / rhs_norm
+    raise ConvergenceError(
+        f"implicit wear update: conjugate gradients did not converge in {CG_MAX_ITERATIONS} "
+        f"iterations (residual {residual:.1e})"
+    )
 
-    op = LinearOperator((n, n), matvec=apply, dtype=float)
-    jacobi = LinearOperator((n, n), matvec=lambda v: v / diag, dtype=float)
-    x, info = cg(op, rhs, rtol=CG_TOLERANCE, atol=0.0, maxiter=CG_MAX_ITERATIONS, M=jacobi, callback=tick)
-    if info != 0:
-        residual = float(np.linalg.norm(apply(x) - rhs)) / float(np.linalg.norm(rhs))
-        raise ConvergenceError(
-            f"implicit wear update: conjugate gradients did not converge in {CG_MAX_ITERATIONS} "
-            f"iterations (residual {residual:.1e})"
-        )
-    return np.asarray(x, dtype=float), count[0]
+
+def _circulant_preconditioner(
+    kernel: ElasticKernel, contact: npt.NDArray[np.bool_], wear: FloatArray
+) -> Callable[[], Callable[[FloatArray], FloatArray]] | None:
+    """Return a factory of the preconditioner of ``C_SS + diag(wear)``, or None (then Jacobi).
+
+    ``wear`` is DN g on the nodes S (``contact``, in their order).  The nodes split in two: where
+    DN g is below the compliance's diagonal D_00 (in a late wear update all but a few: the
+    median DN g is about 5e-7 D_00 at 65 nodes, the largest 0.5 D_00) C dominates; elsewhere
+    the diagonal does and Jacobi (1 / (D_00 + DN g)) serves.  The preconditioner is block
+    diagonal over the two parts, so symmetric positive definite, and conjugate gradients stay
+    valid.  On the first part it is T. Chan's optimal circulant of the compliance: those nodes
+    lie in a box of N x N grid nodes (N = n - 1, a power of two) on which the compliance is the
+    block-Toeplitz matrix T of the kernel's offsets; T. Chan's circulant (the one nearest to T in
+    the Frobenius norm; T. Chan 1988, level 2 for block-Toeplitz-Toeplitz-block matrices) has the
+    first column ``c_ab = sum (1 - |a'|/N)(1 - |b'|/N) t_a'b'`` over a' in {a, a - N} and b' in
+    {b, b - N}, and its eigenvalues are T's Rayleigh quotients at the box's Fourier modes, so it
+    is positive definite where C is.  The part's DN g enters as its mean over the box.  Its
+    inverse is one real FFT pair of the box, restricted to the part.
+
+    Measured (Head 28, late 15 MC updates, S the whole interior): 13-15 iterations per solve at
+    65 nodes and 15-17 at 129 against 40-44 and 55-63 with Jacobi alone; a 33-node Hertz-like
+    cap (tests/unit/test_wear_update.py): 28-36 against 57-101 for DN g of 0.002-0.2 D_00, and
+    Jacobi alone where DN g is 2-200 D_00 (17-61 iterations; the circulant alone took 51-79).
+    None where no node is in the first part, or the part does not fit in such a box, or the
+    symbol is not positive.  The factory gives each thread its own scratch box.
+    """
+    n = kernel.n
+    size = n - 1
+    d00 = kernel.self_compliance
+    compliant = np.asarray(wear) < d00
+    part = np.zeros(contact.shape, dtype=bool)
+    part[contact] = compliant
+    rows, cols = np.nonzero(part)
+    if rows.size == 0:
+        return None
+    origin = []
+    for index in (rows, cols):
+        start = min(int(index.min()), n - size)
+        if int(index.max()) >= start + size:
+            return None
+        origin.append(start)
+    i0, j0 = origin
+    d = kernel.influence  # offsets -(n - 1)..(n - 1): d[size + a, size + b] is t_ab
+    w = 1.0 - np.arange(size) / size
+    wa, wb = w[:, None], w[None, :]
+    near, far = slice(size, 2 * size), slice(0, size)  # offsets a and a - N for a = 0..N-1
+    column = (
+        wa * wb * d[near, near]
+        + (1.0 - wa) * wb * d[far, near]
+        + wa * (1.0 - wb) * d[near, far]
+        + (1.0 - wa) * (1.0 - wb) * d[far, far]
+    )
+    symbol = scipy.fft.rfft2(column).real + float(np.sum(np.asarray(wear)[compliant])) / size**2
+    if not (np.all(np.isfinite(symbol)) and symbol.min() > 0.0):
+        return None
+    inverse = 1.0 / symbol
+    mask = part[i0 : i0 + size, j0 : j0 + size]
+    jacobi = 1.0 / (d00 + np.asarray(wear, dtype=float))
+
+    def factory() -> Callable[[FloatArray], FloatArray]:
+        box = np.zeros((size, size))
+
+        def precondition(r: FloatArray) -> FloatArray:
+            box[mask] = r[compliant]
+            out = r * jacobi
+            out[compliant] = scipy.fft.irfft2(scipy.fft.rfft2(box) * inverse, s=(size, size))[mask]
+            return out
+
+        return precondition
+
+    return factory
 
 
 def _contact_pressure(pressure: FloatArray) -> FloatArray:
@@ -185,8 +279,14 @@ def implicit_cycle_wear(
     rhs = [cup_grid.r_hat[c][contact] for c in range(3)] + [dn * explicit[contact]]
     solved: list[tuple[FloatArray, int] | None] = [None] * len(rhs)
 
+    circulant = _circulant_preconditioner(kernel, contact, g_contact)
+
+    def jacobi(r: FloatArray) -> FloatArray:
+        return r / diag
+
     def solve(which: tuple[int, ...]) -> None:
         full = np.zeros(cup_grid.shape)
+        precondition = jacobi if circulant is None else circulant()
 
         def apply(x: FloatArray) -> FloatArray:
             full[contact] = x
@@ -194,7 +294,7 @@ def implicit_cycle_wear(
             return np.asarray(u[contact] + g_contact * x)
 
         for i in which:
-            solved[i] = _cg(apply, rhs[i], diag)
+            solved[i] = _pcg(apply, rhs[i], precondition)
 
     run_pair(solve, ((0, 1),), ((2, 3),))
     done = [s for s in solved if s is not None]

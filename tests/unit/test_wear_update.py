@@ -192,3 +192,90 @@ def test_the_solves_finish_with_the_deformation_in_halves(
     assert np.array_equal(corr_2.pressure_change, corr_1.pressure_change)
     assert np.array_equal(cup_2, cup_1)
     assert np.array_equal(head_2, head_1)
+
+
+def test_the_circulant_preconditioner_is_t_chans_optimal_circulant() -> None:
+    """On the nodes where DN g is below D_00 it inverts T. Chan's optimal circulant of the box's
+    block-Toeplitz compliance T restricted to them: eigenvalues the Rayleigh quotients of T at the
+    box's Fourier modes (diag(F T F^*)) plus the part's mean DN g, so positive definite; on the
+    others it is Jacobi, 1 / (D_00 + DN g).  17 nodes: T is dense (16^2 x 16^2), built from the
+    kernel's offsets; S is a block inside the box, a tenth of its nodes above D_00."""
+    from hipwear.wear_update import _circulant_preconditioner
+
+    grid = CupGrid(17, np.radians(45.0), H28.geometry.head_radius_m)
+    kernel = ElasticKernel.build(grid, H28.geometry, H28.material, "layered")
+    n, size, d00 = grid.n, grid.n - 1, kernel.self_compliance
+    contact = np.zeros(grid.shape, dtype=bool)
+    contact[3:14, 2:15] = True  # the box then starts at row 3, column 2
+    count = int(contact.sum())
+    rng = np.random.default_rng(5)
+    wear = rng.uniform(0.0, 0.9, count) * d00
+    heavy = rng.choice(count, count // 10, replace=False)
+    wear[heavy] = rng.uniform(1.0, 50.0, heavy.size) * d00
+    factory = _circulant_preconditioner(kernel, contact, wear)
+    assert factory is not None
+    precondition = factory()
+
+    ii, jj = (a.ravel() for a in np.meshgrid(np.arange(size), np.arange(size), indexing="ij"))
+    t = kernel.influence[ii[:, None] - ii[None, :] + n - 1, jj[:, None] - jj[None, :] + n - 1]
+    modes = np.exp(2j * np.pi * (np.outer(ii, ii) + np.outer(jj, jj)) / size) / size  # unit columns
+    light = np.ones(count, dtype=bool)
+    light[heavy] = False
+    eigen = np.real(np.einsum("ik,ij,jk->k", modes.conj(), t, modes)) + wear[light].sum() / size**2
+    assert eigen.min() > 0.0
+    circulant = np.real(modes @ np.diag(eigen) @ modes.conj().T)
+    in_box = np.zeros((size, size), dtype=bool)
+    in_box[:11, :13] = contact[3:14, 2:15]
+    on_light = np.flatnonzero(in_box.ravel())[light]
+    expected = 1.0 / (d00 + wear)
+    r = rng.standard_normal(count)
+    expected = r * expected
+    expected[light] = np.linalg.inv(circulant)[np.ix_(on_light, on_light)] @ r[light]
+    np.testing.assert_allclose(precondition(r), expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("interval", [100, 1_000])
+def test_the_circulant_preconditioner_needs_fewer_iterations_than_jacobi_for_the_same_solution(
+    cycle: dict[str, Any], monkeypatch: pytest.MonkeyPatch, interval: int
+) -> None:
+    """Where DN g is below D_00 (here 0.02-0.2 D_00): the same pressure change (to the
+    conjugate-gradient tolerance) in fewer iterations than with Jacobi alone.  S, the loaded cap,
+    is a twentieth of the grid here; the whole interior in a late wear update (13-17 iterations
+    per solve there, against 40-63 with Jacobi: the function's docstring)."""
+    from hipwear import wear_update
+
+    _, _, circulant = _update(cycle, interval)
+    monkeypatch.setattr(wear_update, "_circulant_preconditioner", lambda *args: None)
+    _, _, jacobi = _update(cycle, interval)
+    assert circulant.iterations < 0.7 * jacobi.iterations
+    dp_c, dp_j = np.asarray(circulant.pressure_change), np.asarray(jacobi.pressure_change)
+    assert np.max(np.abs(dp_c - dp_j)) < 1e-6 * np.max(np.abs(dp_j))
+
+
+def test_no_circulant_where_dn_g_dominates_or_the_nodes_do_not_fit_its_box(cycle: dict[str, Any]) -> None:
+    """Jacobi alone (None) where no node's DN g is below D_00, or where those nodes lie on two
+    opposite edges (the box is n - 1 nodes wide)."""
+    from hipwear.wear_update import _circulant_preconditioner
+
+    kernel = cycle["kernel"]
+    n, d00 = cycle["grid"].n, kernel.self_compliance
+    contact = np.zeros((n, n), dtype=bool)
+    contact[0, 5] = contact[n - 1, 5] = True
+    assert _circulant_preconditioner(kernel, contact, np.zeros(2)) is None
+    assert _circulant_preconditioner(kernel, contact, np.array([0.0, 2.0 * d00])) is not None
+    assert _circulant_preconditioner(kernel, contact, np.array([3.0 * d00, 2.0 * d00])) is None
+
+
+def test_conjugate_gradients_that_cannot_converge_raise_a_named_error() -> None:
+    """A matrix that is not positive definite (or a non-finite product) stops the solve with a
+    ConvergenceError naming the implicit update, never a silent wrong pressure change."""
+    from hipwear.errors import ConvergenceError
+    from hipwear.wear_update import _pcg
+
+    rhs = np.ones(5)
+    x, iterations = _pcg(lambda v: 2.0 * v, rhs, lambda r: r)
+    assert iterations == 1 and np.allclose(x, 0.5)
+    with pytest.raises(ConvergenceError, match="implicit wear update: conjugate gradients did not converge"):
+        _pcg(lambda v: -v, rhs, lambda r: r)
+    with pytest.raises(ConvergenceError, match="implicit wear update"):
+        _pcg(lambda v: np.full_like(v, np.nan), rhs, lambda r: r)
