@@ -82,6 +82,7 @@ def solve_steady(
     kernel: Any = None,
     problem: SteadyProblem | None = None,
     initial: SteadyResult | None = None,
+    fallback: SteadyResult | None = None,
 ) -> SteadyResult:
     """Solve the steady EHL problem of the ball-in-socket joint.
 
@@ -101,6 +102,10 @@ def solve_steady(
         Warm start (any grid of the same domain; interpolated).  Without it the solve starts cold:
         continuation in eta*omega on grids up to 65 nodes, grid sequencing from the next coarser
         grid above (model.md 11).
+    fallback : SteadyResult, optional
+        A second warm start: where Newton fails from ``initial``, Newton from this before the
+        continuation (:func:`~hipwear.time_step.solve_transient_step`).  Ignored without
+        ``initial``.
 
     Returns
     -------
@@ -141,7 +146,10 @@ def solve_steady(
         it, converged, iterations, cycles, reached = _multigrid(prob, solver, start)
     elif initial is not None:
         pressure, ecc = _prolong(initial, prob)
-        it, converged, iterations, reached = _newton_then_continuation(prob, solver, pressure, ecc)
+        second = None if fallback is None else _prolong(fallback, prob)
+        it, converged, iterations, reached = _newton_then_continuation(
+            prob, solver, pressure, ecc, second=second
+        )
     elif prob.grid.n > SEQUENCE_ABOVE:
         coarse = _coarse_solution(prob)
         pressure, ecc = _prolong(coarse, prob)
@@ -185,13 +193,19 @@ def _newton_then_continuation(
     pressure: FloatArray,
     ecc: FloatArray,
     start: str = "the start",
+    second: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[Iterate, bool, int, float]:
-    """Newton from (P, X); where it fails, continuation in eta*omega from a cold start.
+    """Newton from (P, X); where it fails, from ``second`` if given, then continuation in eta*omega.
 
-    Returns (iterate, converged, Newton iterations of both, reached speed factor).
+    The continuation starts cold.  Returns (iterate, converged, Newton iterations of all, reached
+    speed factor).
     """
     it, converged, _, iterations = damped_newton(prob, pressure, ecc, **_newton_options(prob, solver))
     reached = 1.0
+    if not converged and second is not None:
+        log.info("Newton from %s failed; Newton from the fallback start", start)
+        it, converged, _, k = damped_newton(prob, *second, **_newton_options(prob, solver))
+        iterations += k
     if not converged:
         log.info("Newton from %s failed; continuation on %d nodes", start, prob.grid.n)
         it, converged, _, k, reached = _continuation(prob, solver)

@@ -122,6 +122,8 @@ def solve_transient_step(
     omega: Any,
     time_step: float,
     initial: SteadyResult | None = None,
+    *,
+    fallback: SteadyResult | None = None,
 ) -> SteadyResult:
     """Solve one backward-Euler time step from the converged (or prescribed) state ``previous``.
 
@@ -138,6 +140,10 @@ def solve_transient_step(
     initial : SteadyResult, optional
         Warm start; ``previous`` when omitted.  If Newton fails from ``initial`` the step is
         retried from ``previous`` before the error propagates.
+    fallback : SteadyResult, optional
+        A second start, tried where Newton fails from the first before the continuation
+        (``solve_steady``'s ``fallback``; the cold march passes its previous step here when it
+        starts from an extrapolation, :mod:`hipwear.transient`).
 
     Raises
     ------
@@ -148,9 +154,9 @@ def solve_transient_step(
     problem.film_old = np.asarray(previous.film) / problem.clearance
     start = previous if initial is None else initial
     try:
-        return solve_steady(problem.params, problem=problem, initial=start)
+        return solve_steady(problem.params, problem=problem, initial=start, fallback=fallback)
     except ConvergenceError:
-        if start is previous:
-            raise
+        if start is previous or fallback is previous:
+            raise  # Newton from previous was tried
         log.info("warm start from the previous cycle failed; retrying from the previous step")
         return solve_steady(problem.params, problem=problem, initial=previous)

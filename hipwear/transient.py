@@ -10,9 +10,21 @@ previous step.
 Start-up (model.md 11 item 4): step 0 of the first cycle is the steady (no-squeeze) solution at
 t = 0; every later step is transient, the first step of a cycle following the last of the one
 before.  Warm start: the same step of the previous cycle once there is one (it is the closer
-guess near periodicity), else the previous step.  The same step of the previous cycle is
-corrected by how much the step before it has changed since that cycle
-(:func:`~hipwear.time_step.corrected_guess`).
+guess near periodicity), corrected by how much the step before it has changed since that cycle
+(:func:`~hipwear.time_step.corrected_guess`).  In a cold cycle (none before it), from step 3 on
+(after the steady step 0 and its start-up), the last two steps extrapolated: pressure and
+eccentricity of step k-1 moved by their change from step k-2 (the same correction applied to
+step k-1), with the previous step as the fallback where Newton fails from there, before
+continuation in eta*omega (:func:`~hipwear.ehl.solve_steady`).  Measured (Head 28, 65 nodes,
+the first cycle of a run): from the previous step, Newton stalled at steps 53-61 (toe-off, p_max
+falling by about 3 MPa per step; steps of 1e-4 for 40 iterations, 0.25-0.3 s) and each step
+fell back to continuation: the cycle took 5.4-6.7 s; from the extrapolation no step fails and
+the cycle takes 2.1-2.6 s (the same films and pressures to the digits the log prints; Newton
+iterations of the first update 873 against 1002).  The price: on 33 nodes with 10 or 20 steps
+per cycle (Dt 0.1 and 0.05 s) the extrapolation overshoots (249 against 179 and 234 against
+194 Newton iterations in the first update; a few tenths of a second there).  The previous step
+alone as the start and the extrapolation as the fallback saves no time (the stalled Newton is
+the cost), and the start with the lower merit was the previous step at steps 53-61.
 
 Warm cycles begin in the swing phase: a run from ``initial`` marches each cycle from
 ``warm_start_step`` (the first step of the longest stretch at the smallest load; ProSim: step 62
@@ -626,12 +638,13 @@ class CycleSolver:
         if first is not None and start != 0:
             raise InvalidParameterError("a given first step (the steady start) needs start = 0")
         steps: list[SteadyResult | None] = [None] * n
+        before: SteadyResult | None = None  # the step before ``previous`` in this march
         for position in range(n if count is None else count):
             k = (start + position) % n
             if k == 0 and first is not None:
                 result = first
             else:
-                guess = None
+                guess = fallback = None
                 if guesses is not None:
                     guess = guesses[k]
                     if position > 0 and previous is not first:
@@ -639,9 +652,13 @@ class CycleSolver:
                         # march's first step follows the guesses' own step before it; a given
                         # first step was not solved from a guess)
                         guess = corrected_guess(guess, guesses[k - 1], previous)
-                result = self._step(k, cycle, previous, guess)
+                elif before is not None and before is not first:
+                    # no earlier cycle (a cold one): the last two steps extrapolated, the previous
+                    # step where Newton fails from there (module docstring, start-up)
+                    guess, fallback = corrected_guess(previous, before, previous), previous
+                result = self._step(k, cycle, previous, guess, fallback)
             steps[k] = result
-            previous = result
+            before, previous = previous, result
             accepted = accept is not None and position < n - 1 and accept(k, result)
             if position == n - 1 or accepted:
                 trim_heap()  # once per cycle: freed heap pages back to the OS (hipwear._memory)
@@ -718,10 +735,17 @@ class CycleSolver:
         trim_heap()
         return steps
 
-    def _step(self, k: int, cycle: int, previous: SteadyResult, guess: SteadyResult | None) -> SteadyResult:
+    def _step(
+        self,
+        k: int,
+        cycle: int,
+        previous: SteadyResult,
+        guess: SteadyResult | None,
+        fallback: SteadyResult | None = None,
+    ) -> SteadyResult:
         t_new = self.times[k] if k > 0 else self.profile.period
         try:
-            result = self._march(t_new - self.time_step, t_new, previous, guess, 0, key=k)
+            result = self._march(t_new - self.time_step, t_new, previous, guess, 0, key=k, fallback=fallback)
         except ConvergenceError as exc:
             raise ConvergenceError(f"cycle {cycle}, step {k} (t = {self.times[k]:.4g} s): {exc}") from exc
         # the kept steps hold no deformation: nothing reads it, and two cycles of it were 106 MB at
@@ -747,6 +771,7 @@ class CycleSolver:
         guess: SteadyResult | None,
         depth: int,
         key: int | None = None,
+        fallback: SteadyResult | None = None,
     ) -> SteadyResult:
         """Advance from ``previous`` at t_old to t_new (s), halving the step where Newton fails.
 
@@ -754,13 +779,17 @@ class CycleSolver:
         profile), at most ``_MAX_HALVINGS`` times; the returned result counts the iterations and
         seconds of all its sub-steps.  ``key`` (the step index) selects what the step reuses
         from the previous cycle (:class:`~hipwear.ehl.SolveMemory`); sub-steps reuse nothing.
+        ``fallback``: a second start where Newton fails from the first, before the continuation
+        (:func:`solve_transient_step`; sub-steps have none).
         """
         load = self.profile.load(t_new)
         omega = self.profile.angular_velocity(t_new, self.kinematics)
         self._set_gap(t_new % self.profile.period)
         self.problem.memory_key = key
         try:
-            return solve_transient_step(self.problem, previous, load, omega, t_new - t_old, initial=guess)
+            return solve_transient_step(
+                self.problem, previous, load, omega, t_new - t_old, initial=guess, fallback=fallback
+            )
         except ConvergenceError:
             if depth >= _MAX_HALVINGS:
                 raise

@@ -397,11 +397,11 @@ def test_a_failed_step_is_retried_as_two_half_steps(
     real = transient.solve_transient_step
     time_steps: list[float] = []
 
-    def flaky(problem, previous, load, omega, time_step, initial=None):  # type: ignore[no-untyped-def]
+    def flaky(problem, previous, load, omega, time_step, initial=None, fallback=None):  # type: ignore[no-untyped-def]
         time_steps.append(time_step)
         if len(time_steps) == 4:  # step 3 fails once at the full step
             raise ConvergenceError("injected failure")
-        return real(problem, previous, load, omega, time_step, initial=initial)
+        return real(problem, previous, load, omega, time_step, initial=initial, fallback=fallback)
 
     monkeypatch.setattr(transient, "solve_transient_step", flaky)
     steps = solver.advance_cycle(result.steps[-1], result.steps)
@@ -410,6 +410,75 @@ def test_a_failed_step_is_retried_as_two_half_steps(
     assert len(steps) == STEPS
     np.testing.assert_allclose([s.h_central_m for s in steps], result.last.h_central_m, rtol=0.01)
     assert steps[3].iterations >= 2, "both half steps are counted"
+
+
+def test_a_cold_cycle_starts_each_step_from_the_last_two_extrapolated(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """No earlier cycle: from step 3 on, Newton starts from step k-1 moved by its change from step
+    k-2 (corrected_guess applied to step k-1) with step k-1 as the fallback; steps 1 and 2 (after
+    the steady step 0) start from the previous step.  Warm cycles keep their own warm starts."""
+    import hipwear.transient as transient
+
+    real = transient.solve_transient_step
+    calls: list[tuple[object, object, object]] = []
+
+    def spy(problem, previous, load, omega, time_step, initial=None, fallback=None):  # type: ignore[no-untyped-def]
+        calls.append((previous, initial, fallback))
+        return real(problem, previous, load, omega, time_step, initial=initial, fallback=fallback)
+
+    monkeypatch.setattr(transient, "solve_transient_step", spy)
+    solver = CycleSolver(_params(), load_profile("prosim"), STEPS)
+    first = solver.steady_start()
+    steps = solver.advance_cycle(first, None, first=first)
+    assert len(calls) == STEPS - 1
+    for k, (previous, initial, fallback) in enumerate(calls, start=1):
+        assert previous is steps[k - 1]
+        if k < 3:
+            assert initial is None and fallback is None
+            continue
+        assert fallback is steps[k - 1]
+        expected = corrected_guess(steps[k - 1], steps[k - 2], steps[k - 1])
+        np.testing.assert_array_equal(initial.pressure, expected.pressure)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(initial.eccentricity_m, expected.eccentricity_m)  # type: ignore[attr-defined]
+    calls.clear()
+    solver.advance_cycle(steps[-1], steps)
+    assert all(fallback is None and initial is not None for _, initial, fallback in calls)
+
+
+def test_newton_falls_back_on_the_second_start_before_the_continuation(
+    cycle: tuple[CycleSolver, CycleResult], caplog: pytest.LogCaptureFixture
+) -> None:
+    """Where Newton fails from the first start (here a pressure a thousand times too high, from
+    which it stalls), ``solve_steady`` tries ``fallback`` and converges from it without the
+    continuation, to the solution the fallback alone gives."""
+    import logging
+
+    from hipwear.ehl import solve_steady
+
+    solver, result = cycle
+    problem = solver.problem
+    k = 5
+    good = result.steps[k]
+    solver._set_gap(solver.times[k])
+    problem.set_operating_point(solver.profile.load(solver.times[k]), _omega(solver, k), solver.time_step)
+    problem.film_old = np.asarray(result.steps[k - 1].film) / problem.clearance
+    bad = replace(good, pressure=np.asarray(good.pressure) * 1e3)
+    problem.params.numerics.max_iterations = 15
+    try:
+        with caplog.at_level(logging.INFO, logger="hipwear.ehl"):
+            out = solve_steady(problem.params, problem=problem, initial=bad, fallback=good)
+        alone = solve_steady(problem.params, problem=problem, initial=good)
+    finally:
+        problem.params.numerics.max_iterations = 200
+    assert "Newton from the fallback start" in caplog.text and "continuation" not in caplog.text
+    assert out.converged
+    scale = float(np.max(alone.pressure))
+    np.testing.assert_allclose(out.pressure, alone.pressure, rtol=0, atol=1e-6 * scale)
+
+
+def _omega(solver: CycleSolver, k: int) -> np.ndarray:
+    return np.asarray(solver.profile.angular_velocity(solver.times[k], solver.kinematics))
 
 
 def test_not_periodic_raises_with_the_cycles_computed(cycle: tuple[CycleSolver, CycleResult]) -> None:
