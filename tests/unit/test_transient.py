@@ -464,13 +464,14 @@ def test_newton_falls_back_on_the_second_start_before_the_continuation(
     problem.set_operating_point(solver.profile.load(solver.times[k]), _omega(solver, k), solver.time_step)
     problem.film_old = np.asarray(result.steps[k - 1].film) / problem.clearance
     bad = replace(good, pressure=np.asarray(good.pressure) * 1e3)
+    saved = problem.params.numerics.max_iterations
     problem.params.numerics.max_iterations = 15
     try:
         with caplog.at_level(logging.INFO, logger="hipwear.ehl"):
             out = solve_steady(problem.params, problem=problem, initial=bad, fallback=good)
         alone = solve_steady(problem.params, problem=problem, initial=good)
     finally:
-        problem.params.numerics.max_iterations = 200
+        problem.params.numerics.max_iterations = saved
     assert "Newton from the fallback start" in caplog.text and "continuation" not in caplog.text
     assert out.converged
     scale = float(np.max(alone.pressure))
