@@ -464,14 +464,15 @@ def test_newton_falls_back_on_the_second_start_before_the_continuation(
     problem.set_operating_point(solver.profile.load(solver.times[k]), _omega(solver, k), solver.time_step)
     problem.film_old = np.asarray(result.steps[k - 1].film) / problem.clearance
     bad = replace(good, pressure=np.asarray(good.pressure) * 1e3)
-    saved = problem.params.numerics.max_iterations
+    saved = problem.params.numerics.max_iterations, problem.memory_key
     problem.params.numerics.max_iterations = 15
+    problem.memory_key = None  # nothing stored is used or replaced (the fixture's cycle keeps its memory)
     try:
         with caplog.at_level(logging.INFO, logger="hipwear.ehl"):
             out = solve_steady(problem.params, problem=problem, initial=bad, fallback=good)
         alone = solve_steady(problem.params, problem=problem, initial=good)
     finally:
-        problem.params.numerics.max_iterations = saved
+        problem.params.numerics.max_iterations, problem.memory_key = saved
     assert "Newton from the fallback start" in caplog.text and "continuation" not in caplog.text
     assert out.converged
     scale = float(np.max(alone.pressure))
