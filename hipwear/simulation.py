@@ -96,7 +96,7 @@ from .grid import CupGrid, FloatArray, set_frozen
 from .map_spill import MapSpill
 from .params import HipParams
 from .transient import CycleSolver
-from .wear import CycleWearAccumulator, HeadGrid, WearState, sliding_speed, wear_mobility, wear_rate
+from .wear import CycleWearAccumulator, HeadGrid, WearState, contact_mobility, sliding_speed
 from .wear_params import RunSettings, WearLaw
 from .wear_sampling import SAMPLING_BUDGET_MB, SamplingPlans
 from .wear_update import implicit_cycle_wear
@@ -411,6 +411,8 @@ class Simulation:
         self._cycle_volume = math.nan
         self._run_volumes: list[float] = []  # cup wear per cycle (m^3) of each complete pass of a solver run
         self._run_rates: list[FloatArray] = []  # wear rate per step (step order), the latest pass's
+        # the wear mobility of each step with the step it is of (the implicit update reuses it)
+        self._run_mobilities: dict[int, tuple[SteadyResult, FloatArray]] = {}
         self._step_volumes = np.zeros(0)  # cup wear of each step (m^3 per cycle), the latest pass's
         self._run_cycle = -1  # the cycle index of the solver run whose steps are arriving
 
@@ -450,7 +452,10 @@ class Simulation:
         # the steps of a cycle arrive in march order (a warm cycle begins in the swing phase); a
         # pass that ends early (the cycle solver's rolling window) leaves the last pass's later
         # steps in place: the rates and volumes per step are those of the window either way
-        rate = wear_rate(result.pressure, result.film, self._speed(k), self.wear)
+        mobility = contact_mobility(result.pressure, result.film, self._speed(k), self.wear)
+        rate = result.pressure * mobility  # wear_rate's product
+        if self._speeds is not None:  # kept up to MEMORY_GRID_LIMIT nodes, as the speeds
+            self._run_mobilities[k] = (result, mobility)
         if cycle != self._run_cycle:
             if self._run_cycle >= 0:
                 self._run_volumes.append(float(np.sum(self._step_volumes)))  # the pass before, complete
@@ -496,6 +501,7 @@ class Simulation:
             self._run_volumes = []
             self._run_cycle = -1
             self._run_rates = [np.zeros(0)] * self.settings.steps
+            self._run_mobilities = {}
             self._step_volumes = np.zeros(self.settings.steps)
             self.solver.max_cycles = max(2, limit - solved) if initial is None else max(1, limit - solved)
             try:
@@ -619,10 +625,21 @@ class Simulation:
         v_cup, v_head = acc.volumes()
         return CycleWear(cup=cup, head=head, volume_cup_m3=v_cup, volume_head_m3=v_head)
 
+    def _mobility(self, k: int, step: SteadyResult) -> FloatArray:
+        """Return the wear mobility of step ``k`` where it presses (:func:`hipwear.wear.contact_mobility`).
+
+        The one :meth:`_on_step` computed for the same result where it kept it, else afresh: the
+        implicit update uses the mobility only where the pressure is above rounding level.
+        """
+        kept = self._run_mobilities.get(k)
+        if kept is not None and kept[0] is step:
+            return kept[1]
+        return contact_mobility(step.pressure, step.film, self._speed(k), self.wear)
+
     def _implicit_maps(self, result: CycleResult, interval: int) -> tuple[FloatArray, FloatArray]:
         """Per-cycle cup and head maps of the linearly implicit update (:mod:`hipwear.wear_update`)."""
         pressures = [np.asarray(s.pressure) for s in result.steps]
-        mobilities = [wear_mobility(s.film, self._speed(k), self.wear) for k, s in enumerate(result.steps)]
+        mobilities = [self._mobility(k, s) for k, s in enumerate(result.steps)]
         cup, head, correction = implicit_cycle_wear(
             pressures,
             mobilities,

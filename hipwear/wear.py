@@ -45,6 +45,7 @@ __all__ = [
     "HeadGrid",
     "WearLaw",
     "WearState",
+    "contact_mobility",
     "cup_field_on_head",
     "film_factor",
     "head_depth_on_cup",
@@ -199,6 +200,42 @@ def wear_rate(
         A negative or non-finite pressure (the film cannot pull; a solver bug would otherwise
         appear as negative wear).
     """
+    p = _checked_pressure(pressure_pa)
+    return np.asarray(p * _contact_mobility(p, film_m, sliding_speed_m_s, law), dtype=float)
+
+
+def contact_mobility(
+    pressure_pa: npt.ArrayLike, film_m: npt.ArrayLike, sliding_speed_m_s: npt.ArrayLike, law: WearLaw
+) -> FloatArray:
+    """Return :func:`wear_mobility` where p > 0 and 0 elsewhere (m/(Pa s)), model.md W1.
+
+    The wear rate is p times the mobility, so only the pressurised nodes need the film factor's
+    power (the contact: a few hundred of the 4225 nodes at 65; 80 us per full 65-node map, 200
+    maps per wear update).  Where p > 0 the values are :func:`wear_mobility`'s, the same
+    operations on the same elements.
+
+    Parameters
+    ----------
+    pressure_pa : array_like
+        Pressure p >= 0 (Pa).
+    film_m, sliding_speed_m_s, law
+        As :func:`wear_mobility`.
+
+    Returns
+    -------
+    ndarray
+        The broadcast shape of the inputs.
+
+    Raises
+    ------
+    InvalidParameterError
+        A negative or non-finite pressure.
+    """
+    return _contact_mobility(_checked_pressure(pressure_pa), film_m, sliding_speed_m_s, law)
+
+
+def _checked_pressure(pressure_pa: npt.ArrayLike) -> FloatArray:
+    """Return the pressure as a float array; raise unless finite and >= 0 (Pa)."""
     p = np.asarray(pressure_pa, dtype=float)
     good = np.isfinite(p) & (p >= 0.0)
     if not good.all():
@@ -207,7 +244,21 @@ def wear_rate(
             f"pressure must be finite and >= 0 Pa for the wear law; {bad.size} values are not "
             f"(first: {bad.flat[0]:g} Pa)"
         )
-    return np.asarray(p * wear_mobility(film_m, sliding_speed_m_s, law), dtype=float)
+    return p
+
+
+def _contact_mobility(
+    p: FloatArray, film_m: npt.ArrayLike, sliding_speed_m_s: npt.ArrayLike, law: WearLaw
+) -> FloatArray:
+    """:func:`contact_mobility` of a checked pressure ``p``."""
+    h = np.asarray(film_m, dtype=float)
+    v = np.asarray(sliding_speed_m_s, dtype=float)
+    shape = np.broadcast_shapes(p.shape, h.shape, v.shape)
+    p_b, h_b, v_b = np.broadcast_to(p, shape), np.broadcast_to(h, shape), np.broadcast_to(v, shape)
+    contact = p_b > 0.0
+    out = np.zeros(shape)
+    out[contact] = law.coefficient_si * v_b[contact] * film_factor(h_b[contact], law)
+    return out
 
 
 def wear_mobility(film_m: npt.ArrayLike, sliding_speed_m_s: npt.ArrayLike, law: WearLaw) -> FloatArray:
