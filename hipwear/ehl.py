@@ -165,8 +165,9 @@ def solve_steady(
         prob, it, converged, reduction, iterations, solver.work, seconds, solver.history, cycles
     )
     h_min = float(it.film[1:-1, 1:-1].min())
-    h_target = hamrock_dowson_central(prob) / prob.clearance
-    if not prob.floor and (h_min <= 0.0 or (not converged and h_min < 0.1 * h_target)):
+    if not prob.floor and (
+        h_min <= 0.0 or (not converged and h_min < 0.1 * hamrock_dowson_central(prob) / prob.clearance)
+    ):
         raise FilmCollapseError(
             f"the film reaches zero on the {prob.grid.n}-node grid without the boundary-film floor: "
             + (

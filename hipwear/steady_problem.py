@@ -246,7 +246,10 @@ class SteadyProblem:
 
     def rigid_film(self, ecc: FloatArray) -> FloatArray:
         """Return the rigid gap 1 - X.r_hat of the eccentric spheres (dimensionless), model.md section 2."""
-        return 1.0 - np.tensordot(ecc, self.grid.r_hat, axes=1)
+        # np.tensordot(ecc, r_hat, axes=1)'s own product (the same dot of the same shapes, so the
+        # same bits) without its axis bookkeeping: 6 against 24 us at 65 nodes, 2-3 per time step
+        r_hat = self.grid.r_hat
+        return 1.0 - np.dot(np.asarray(ecc).reshape(1, 3), r_hat.reshape(3, -1)).reshape(r_hat.shape[1:])
 
     def film(
         self, pressure: FloatArray, ecc: FloatArray, deformation: FloatArray | None = None

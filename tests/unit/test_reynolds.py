@@ -285,6 +285,25 @@ def test_surface_velocity_equals_vector_form() -> None:
         assert np.abs(u_ph - v_ph).max() <= 1e-14
 
 
+@pytest.mark.parametrize("n", [33, 65])
+def test_operator_face_velocities_equal_surface_velocity_at_the_faces(n: int) -> None:
+    """The operator's wedge velocities (computed by component) equal surface_velocity at the theta
+    faces (times sin theta_f) and the phi faces bit for bit, signs of zero included."""
+    grid = CupGrid(n, np.radians(45.0), 0.014)
+    theta_f = grid.theta[:-1] + 0.5 * grid.dtheta
+    phi_f = grid.phi[:-1] + 0.5 * grid.dphi
+    rng = np.random.default_rng(n)
+    for omega in [np.zeros(3), np.array([2.0, 0.0, 0.0]), *rng.uniform(-3.0, 3.0, (6, 3))]:
+        op = ReynoldsOperator(grid, omega, 0.01)
+        u_th, _ = surface_velocity(theta_f[:, None], grid.phi[None, :], omega)
+        _, u_ph = surface_velocity(grid.theta[:, None], phi_f[None, :], omega)
+        ft = np.sin(theta_f)[:, None] * u_th
+        assert op._ft.shape == ft.shape and op._gp.shape == u_ph.shape
+        assert np.array_equal(op._ft, ft) and np.array_equal(op._gp, u_ph)
+        assert np.array_equal(np.signbit(op._ft), np.signbit(ft))
+        assert op._ft.flags.c_contiguous and op._gp.flags.c_contiguous
+
+
 def test_surface_velocity_sanity_of_model_md_3_1() -> None:
     """FE alone: U = -R omega_x e_theta at the superior point; IE alone: no sliding there (spin)."""
     th, ph = np.array([np.pi / 2]), np.array([np.pi / 2])

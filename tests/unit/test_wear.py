@@ -16,10 +16,12 @@ from hipwear.wear import (
     HeadGrid,
     WearLaw,
     WearState,
+    contact_mobility,
     cup_field_on_head,
     film_factor,
     head_depth_on_cup,
     sliding_speed,
+    wear_mobility,
     wear_rate,
 )
 from tests.kernels.gold_wear import sample_cup_field_gold, sample_head_field_gold
@@ -114,6 +116,26 @@ def test_wear_rate_is_archard_with_film_factor_and_refuses_negative_pressure() -
     np.testing.assert_allclose(wear_rate(p, h, v, law), expected, rtol=1e-14)
     with pytest.raises(InvalidParameterError, match="pressure"):
         wear_rate(np.array([1e6, -1.0]), h, v, law)
+
+
+def test_contact_mobility_is_the_mobility_where_p_is_positive_and_zero_elsewhere() -> None:
+    """The same values as wear_mobility at the pressurised nodes (bit for bit), 0 elsewhere; the
+    wear rate is p times it; broadcasting of a scalar speed; bad pressures refused."""
+    law = WearLaw()
+    rng = np.random.default_rng(7)
+    p = np.where(rng.uniform(size=(9, 8)) < 0.4, rng.uniform(0.0, 5e7, (9, 8)), 0.0)
+    h = rng.uniform(5e-9, 200e-9, (9, 8))  # below and above the 20 nm floor
+    v = rng.uniform(0.0, 0.05, (9, 8))
+    got = contact_mobility(p, h, v, law)
+    full = wear_mobility(h, v, law)
+    assert np.array_equal(got[p > 0], full[p > 0]) and np.all(got[p == 0] == 0.0)
+    assert np.array_equal(wear_rate(p, h, v, law), p * full)
+    assert np.array_equal(contact_mobility(p, h, 0.02, law)[p > 0], wear_mobility(h, 0.02, law)[p > 0])
+    for bad in (-1.0, np.nan):
+        q = p.copy()
+        q[3, 3] = bad
+        with pytest.raises(InvalidParameterError, match="pressure"):
+            contact_mobility(q, h, v, law)
 
 
 # ----------------------------------------------------------------------------- sliding speed
