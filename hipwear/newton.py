@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ._kernels.assembly import jacobian_product
+from ._kernels.assembly import eccentricity_columns, jacobian_product
 from ._kernels.assembly import local_jacobian_csr as assemble_local_jacobian
 from ._kernels.elastic import add_point_deformations
 from ._sparse import csr
@@ -191,11 +191,12 @@ class NewtonSolver:
         (rows_red, cols_red, vals), d_h = prob.operator.jacobian_reduced(
             it.pressure, it.film, self.interior[fluid_pos], self.idx_of, fluid_pos
         )
-        # dr/dX = dr/dH * (-r_hat)
-        drdx = -(d_h @ prob.rigid_shape)  # (n_fluid, 3)
+        # dr/dX = dr/dH * (-r_hat), (n_fluid, 3): -(d_h @ prob.rigid_shape) to the bit
+        drdx = np.empty((d_h.shape[0], 3))
+        eccentricity_columns(d_h.indptr, d_h.indices, d_h.data, prob.rigid_shape, drdx)
         cav_pos = np.flatnonzero(kind == CAVITATED)
         floor_pos = np.flatnonzero(kind == FLOOR)
-        lr = prob.load_rows[:, self.interior] / np.linalg.norm(prob.w_target)
+        lr = prob.interior_load_rows / np.linalg.norm(prob.w_target)
 
         assembled: list[sp.csr_matrix] = []
         interior = self.interior  # the closure must not hold the solver: the kept preconditioner

@@ -207,6 +207,11 @@ class SteadyProblem:
         )
         self.rigid_shape = np.ascontiguousarray(self.grid.r_hat.reshape(3, -1).T)  # (n*n, 3)
         self.load_rows = self.grid.weights.ravel()[None, :] * self.grid.r_hat.reshape(3, -1)  # (3, n*n)
+        # its interior columns (the Newton system's load rows before scaling; 0.06-0.12 ms to
+        # gather at 65 nodes, once per Newton direction).  Kept in the gather's own column-major
+        # layout: the products with it (BLAS) round differently in row-major order.
+        self.interior_load_rows = self.load_rows[:, self.interior]
+        self.interior_load_rows.setflags(write=False)
         self.extra_film: FloatArray = np.zeros(self.grid.shape)
         # FAS right-hand side of the Reynolds rows (the multigrid's coarse problems; None: 0)
         self.reynolds_rhs: FloatArray | None = None

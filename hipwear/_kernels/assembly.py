@@ -118,3 +118,28 @@ def jacobian_product(
         out[cav_pos[a]] = v[cav_pos[a]]
     for a in range(floor_pos.size):
         out[floor_pos[a]] = dh[floor_node[a]]
+
+
+@jit_exact
+def eccentricity_columns(dh_ptr, dh_idx, dh_val, rigid_shape, out):
+    """Write dr/dX = -(dr/dH) r_hat of the fluid rows into ``out`` (n_rows, 3) (``NewtonSolver.linearise``).
+
+    ``dh_ptr, dh_idx, dh_val``: dr/dH in compressed rows over the grid nodes; ``rigid_shape``
+    (n*n, 3): r_hat of each node (the film's change per unit X is -r_hat).  Each row summed in
+    its entries' order from zero, as scipy's CSR times dense product (``csr_matvecs``) sums it,
+    then negated: without fastmath, the bits of ``-(d_h @ rigid_shape)`` (0.07-0.12 ms per call
+    through scipy at 65 nodes, one per Newton direction).
+    """
+    for a in range(out.shape[0]):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for p in range(dh_ptr[a], dh_ptr[a + 1]):
+            w = dh_val[p]
+            c = dh_idx[p]
+            s0 += w * rigid_shape[c, 0]
+            s1 += w * rigid_shape[c, 1]
+            s2 += w * rigid_shape[c, 2]
+        out[a, 0] = -s0
+        out[a, 1] = -s1
+        out[a, 2] = -s2

@@ -426,3 +426,22 @@ def test_node_area_sum(n: int) -> None:
     plain = (grid.sin_theta[:, None] * grid.dtheta * grid.dphi * np.ones(grid.shape)).sum()
     assert plain / total == pytest.approx((intervals + 1) / intervals, rel=1e-13)
     assert np.allclose(grid.node_area, grid.weights * grid.radius**2, rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize("scheme", ["first", "limited"])
+def test_eccentricity_columns_equal_scipy_product_bit_for_bit(scheme: str) -> None:
+    """The Newton linearisation's dr/dX = -(dr/dH) r_hat from the compressed rows in one compiled
+    pass: the bits of scipy's CSR times dense product, negated."""
+    from hipwear._kernels.assembly import eccentricity_columns
+
+    n = 33
+    grid = CupGrid(n, INCLINATION, 0.014)
+    omega, pressure, film, _ = _random_state(n, seed=3)
+    op = _operator(grid, omega, scheme, time_step=DT)
+    rows = _interior_rows(n)
+    _, d_h = op.jacobian_parts(pressure, film, rows)
+    shape = np.ascontiguousarray(grid.r_hat.reshape(3, -1).T)
+    out = np.empty((rows.size, 3))
+    eccentricity_columns(d_h.indptr, d_h.indices, d_h.data, shape, out)
+    assert d_h.nnz > 5 * rows.size
+    assert np.array_equal(out, -(d_h @ shape))
