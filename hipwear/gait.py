@@ -383,6 +383,13 @@ def load_profile(path_or_name: str | Path) -> GaitProfile:
     else:
         path = Path(path_or_name)
         name = path.stem
+    if not path.is_file() and path_or_name in BUILTIN_PROFILES:
+        # the package without the repository's assets/ (a copy of hipwear/ or a non-editable wheel)
+        raise InvalidProfileError(
+            f"built-in gait profile {path_or_name!r} not found at {path}: hipwear reads its built-in "
+            "profiles from the repository's top-level assets/gait/ folder; install with "
+            "'pip install -e .' from a checkout"
+        )
     if not path.is_file():
         raise InvalidProfileError(
             f"gait profile {str(path_or_name)!r} is neither a built-in ({', '.join(BUILTIN_PROFILES)}) "

@@ -520,6 +520,23 @@ def test_malformed_text_cells(tmp_path: Path) -> None:
         GaitProfile(np.arange(10) / 10, np.tile([0, 500.0, 0], (10, 1)), np.zeros((10, 3)), period=50.0)
 
 
+def test_a_builtin_profile_whose_file_is_missing_says_where_it_was_looked_for(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """hipwear without the repository's assets/ (a copied package): the message names the built-in,
+    the path looked at and the install that provides it, not 'neither a built-in'."""
+    import hipwear.gait
+
+    monkeypatch.setattr(hipwear.gait, "GAIT_DIR", tmp_path / "gait")
+    with pytest.raises(InvalidProfileError) as info:
+        load_profile("prosim")
+    message = str(info.value)
+    assert "built-in gait profile 'prosim' not found at" in message
+    assert str(tmp_path / "gait" / "prosim.csv") in message
+    assert "pip install -e ." in message
+    assert "neither" not in message
+
+
 def test_public_names_stay_importable_from_hipwear_gait() -> None:
     """The CSV checks live in hipwear._gait_csv; users import everything from hipwear.gait."""
     import hipwear.errors
