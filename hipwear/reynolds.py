@@ -107,8 +107,8 @@ class ReynoldsOperator:
         self._sc = np.ascontiguousarray(g.sin_theta)
         self._sf = np.sin(theta_f)
         # surface_velocity's u_theta at the theta faces and u_phi at the phi faces, each component
-        # alone (u_theta does not depend on theta): the same operations in the same order, 20
-        # against 140 us per operator at 65 nodes, one operator per time step
+        # alone (u_theta does not depend on theta): the same operations in the same order; the
+        # operator's set-up 42 against 139 us at 65 nodes (session 43), one operator per time step
         wx, wy, wz = (float(w) for w in self.omega)
         u_theta = wy * np.cos(g.phi) - wx * np.sin(g.phi) + 0.0
         u_phi = (
