@@ -257,7 +257,7 @@ def _contact_mobility(
     p_b, h_b, v_b = np.broadcast_to(p, shape), np.broadcast_to(h, shape), np.broadcast_to(v, shape)
     contact = p_b > 0.0
     out = np.zeros(shape)
-    out[contact] = law.coefficient_si * v_b[contact] * film_factor(h_b[contact], law)
+    out[contact] = wear_mobility(h_b[contact], v_b[contact], law)
     return out
 
 
